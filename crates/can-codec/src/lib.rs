@@ -1,0 +1,1 @@
+//! ergo-can-codec (work in progress).

@@ -1,0 +1,1 @@
+//! ergo-config (work in progress).

@@ -1,0 +1,1 @@
+//! ergo-drivers (work in progress).

@@ -1,0 +1,1 @@
+//! ergo-identify (work in progress).

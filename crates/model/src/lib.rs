@@ -1,0 +1,1 @@
+//! ergo-model (work in progress).

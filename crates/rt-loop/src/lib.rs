@@ -1,0 +1,1 @@
+//! ergo-rt-loop (work in progress).

@@ -1,0 +1,1 @@
+//! ergo-sim-hw (work in progress).

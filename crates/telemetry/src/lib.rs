@@ -1,0 +1,1 @@
+//! ergo-telemetry (work in progress).

@@ -1,0 +1,1 @@
+//! Workspace-level integration and HIL tests.
