@@ -1,1 +1,391 @@
-//! ergo-config (work in progress).
+//! `user.toml`, the file both `ergod --config` and the offline `ergo` tools read.
+//!
+//! Two stages: serde (`deny_unknown_fields`, every number kept with its span) into
+//! raw structs, then validation into the model's checked types. Every error names
+//! the file, the line and the key, and says how to fix it.
+
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use ergo_model::{
+    ChairDynamics, ChairGeometry, ParamError, ParamField, MIN_STABLE_MASS_KG,
+    MIN_STABLE_YAW_INERTIA_KG_M2,
+};
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
+
+/// Any problem with a configuration file. Displayed as one line.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{path}: cannot read the configuration file: {source}")]
+    Read {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// TOML syntax error, unknown key, wrong type or missing key.
+    #[error("{path}:{line}: {message}")]
+    Syntax {
+        /// File.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What serde/toml said, on one line.
+        message: String,
+    },
+    /// A value parsed but is not acceptable.
+    #[error("{path}:{line}: {key} = {value}: {reason}")]
+    Invalid {
+        /// File.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// Dotted key, e.g. `dynamics.mass`.
+        key: String,
+        /// The value as written.
+        value: String,
+        /// Why it is refused and what to do.
+        reason: String,
+    },
+}
+
+/// A number with the byte span it came from.
+pub type SpannedF64 = Spanned<f64>;
+
+/// `[chair]`: geometry in metres.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawChair {
+    /// rR (m).
+    pub rear_wheel_radius: SpannedF64,
+    /// dR (m).
+    pub rear_track: SpannedF64,
+    /// dF (m).
+    pub caster_track: SpannedF64,
+    /// dL (m).
+    pub caster_base: SpannedF64,
+    /// dC (m).
+    pub caster_trail: SpannedF64,
+}
+
+/// `[dynamics]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDynamics {
+    /// m (kg).
+    pub mass: SpannedF64,
+    /// I0y (kg·m²).
+    pub yaw_inertia: SpannedF64,
+    /// Froll (N).
+    pub rolling_resistance: SpannedF64,
+}
+
+/// `[fit]`: written by `ergo identify` next to the `[dynamics]` it produced; read
+/// back only to be kept, never used by the loop.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FitReport {
+    /// `wsc` or `ire`.
+    pub method: String,
+    /// Session file the parameters were identified from.
+    pub source: String,
+    /// Coefficient of determination of the least-squares fit (paper's goodness of fit).
+    pub r_squared: f64,
+    /// Standard error of the mass (kg).
+    pub mass_std_error: Option<f64>,
+    /// Standard error of the yaw inertia (kg·m²).
+    pub yaw_inertia_std_error: Option<f64>,
+    /// Standard error of the rolling resistance (N).
+    pub rolling_resistance_std_error: Option<f64>,
+    /// Condition number of the (filtered) regressor matrix.
+    pub condition_number: Option<f64>,
+    /// Samples used in the fit.
+    pub samples_used: u64,
+    /// Filter window (s).
+    pub window_s: Option<f64>,
+}
+
+/// The whole `user.toml` as written. Sections other than `[chair]` and
+/// `[dynamics]` belong to the daemon and are validated there.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawUserConfig {
+    /// `[chair]`.
+    pub chair: RawChair,
+    /// `[dynamics]`.
+    pub dynamics: RawDynamics,
+    /// `[fit]`, when the file came out of `ergo identify`.
+    pub fit: Option<FitReport>,
+}
+
+/// A parsed file: its text (for line numbers) and the raw structs.
+#[derive(Debug, Clone)]
+pub struct ConfigSource {
+    /// Where it came from.
+    pub path: PathBuf,
+    /// The text.
+    pub text: String,
+    /// Parsed, not yet validated.
+    pub raw: RawUserConfig,
+}
+
+/// 1-based line of byte offset `at` in `text`.
+pub fn line_of(text: &str, at: usize) -> usize {
+    text.as_bytes()[..at.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+impl ConfigSource {
+    /// Reads and parses a file (no validation yet).
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
+        let path = path.as_ref().to_path_buf();
+        let text = std::fs::read_to_string(&path).map_err(|source| ConfigError::Read {
+            path: path.clone(),
+            source,
+        })?;
+        Self::parse(path, text)
+    }
+
+    /// Parses text that came from `path`.
+    pub fn parse(path: PathBuf, text: String) -> Result<Self, ConfigError> {
+        let raw: RawUserConfig =
+            toml::from_str(&text).map_err(|e| syntax_error(&path, &text, &e))?;
+        Ok(ConfigSource { path, text, raw })
+    }
+
+    /// An [`ConfigError::Invalid`] for the value at `span`.
+    pub fn invalid(
+        &self,
+        key: &str,
+        span: Range<usize>,
+        value: impl fmt::Display,
+        reason: impl Into<String>,
+    ) -> ConfigError {
+        ConfigError::Invalid {
+            path: self.path.clone(),
+            line: line_of(&self.text, span.start),
+            key: key.to_string(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    fn model_error(&self, e: ParamError) -> ConfigError {
+        let field = e.field();
+        let v = self.spanned(field);
+        let reason = match e {
+            ParamError::NotFinite { .. } => "must be a finite number",
+            ParamError::NotPositive { .. } => "must be greater than zero",
+        };
+        self.invalid(field.key(), v.span(), v.get_ref(), reason)
+    }
+
+    fn spanned(&self, field: ParamField) -> &SpannedF64 {
+        let c = &self.raw.chair;
+        let d = &self.raw.dynamics;
+        match field {
+            ParamField::RearWheelRadius => &c.rear_wheel_radius,
+            ParamField::RearTrack => &c.rear_track,
+            ParamField::CasterTrack => &c.caster_track,
+            ParamField::CasterBase => &c.caster_base,
+            ParamField::CasterTrail => &c.caster_trail,
+            ParamField::Mass => &d.mass,
+            ParamField::YawInertia => &d.yaw_inertia,
+            ParamField::RollingResistance => &d.rolling_resistance,
+        }
+    }
+
+    /// Validates `[chair]` and `[dynamics]` into the model's types.
+    ///
+    /// `Stability::Enforce` (the daemon) refuses a mass or yaw inertia below the
+    /// haptic stability limit; `Stability::Warn` (offline tools) returns warnings.
+    pub fn model(&self, stability: Stability) -> Result<ModelConfig, ConfigError> {
+        let c = &self.raw.chair;
+        let d = &self.raw.dynamics;
+        let geometry = ChairGeometry::new(
+            *c.rear_wheel_radius.get_ref(),
+            *c.rear_track.get_ref(),
+            *c.caster_track.get_ref(),
+            *c.caster_base.get_ref(),
+            *c.caster_trail.get_ref(),
+        )
+        .map_err(|e| self.model_error(e))?;
+        let dynamics = ChairDynamics::new(
+            *d.mass.get_ref(),
+            *d.yaw_inertia.get_ref(),
+            *d.rolling_resistance.get_ref(),
+        )
+        .map_err(|e| self.model_error(e))?;
+        let mut warnings = Vec::new();
+        let limits = [
+            (ParamField::Mass, dynamics.mass(), MIN_STABLE_MASS_KG, "kg"),
+            (
+                ParamField::YawInertia,
+                dynamics.yaw_inertia(),
+                MIN_STABLE_YAW_INERTIA_KG_M2,
+                "kg·m²",
+            ),
+        ];
+        for (field, value, min, unit) in limits {
+            if value < min {
+                let reason = format!(
+                    "below the haptic stability limit of {min} {unit} for a roller ergometer; \
+                     the rollers can oscillate with a person on them"
+                );
+                match stability {
+                    Stability::Enforce => {
+                        return Err(self.invalid(
+                            field.key(),
+                            self.spanned(field).span(),
+                            value,
+                            reason,
+                        ))
+                    }
+                    Stability::Warn => warnings.push(format!(
+                        "{}:{}: {} = {value}: {reason}",
+                        self.path.display(),
+                        line_of(&self.text, self.spanned(field).span().start),
+                        field.key()
+                    )),
+                }
+            }
+        }
+        Ok(ModelConfig {
+            geometry,
+            dynamics,
+            warnings,
+        })
+    }
+}
+
+/// Whether the haptic stability limits are enforced or only warned about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stability {
+    /// Refuse (the daemon, a person on the rig).
+    Enforce,
+    /// Warn (offline tools).
+    Warn,
+}
+
+/// Validated model sections.
+#[derive(Debug, Clone)]
+pub struct ModelConfig {
+    /// `[chair]`.
+    pub geometry: ChairGeometry,
+    /// `[dynamics]`.
+    pub dynamics: ChairDynamics,
+    /// Stability-limit warnings (only with [`Stability::Warn`]).
+    pub warnings: Vec<String>,
+}
+
+/// Loads a file and validates its model sections (offline tools: stability warns).
+pub fn load_model_config(path: impl AsRef<Path>) -> Result<ModelConfig, ConfigError> {
+    ConfigSource::load(path)?.model(Stability::Warn)
+}
+
+fn syntax_error(path: &Path, text: &str, e: &toml::de::Error) -> ConfigError {
+    let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
+    // toml's message is multi-line with a source excerpt; keep its first sentence.
+    let message = e
+        .message()
+        .lines()
+        .next()
+        .unwrap_or("invalid TOML")
+        .trim()
+        .to_string();
+    ConfigError::Syntax {
+        path: path.to_path_buf(),
+        line,
+        message,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str =
+        "[chair]\nrear_wheel_radius = 0.30\nrear_track = 0.55\ncaster_track = 0.45\n\
+        caster_base = 0.40\ncaster_trail = 0.05\n[dynamics]\nmass = 99.0\nyaw_inertia = 7.05\n\
+        rolling_resistance = 14.0\n";
+
+    fn parse(t: &str) -> Result<ConfigSource, ConfigError> {
+        ConfigSource::parse(PathBuf::from("user.toml"), t.to_string())
+    }
+
+    #[test]
+    fn good_file_validates() {
+        let m = parse(GOOD).unwrap().model(Stability::Enforce).unwrap();
+        assert_eq!(m.geometry.rear_wheel_radius(), 0.30);
+        assert_eq!(m.dynamics.yaw_inertia(), 7.05);
+        assert!(m.warnings.is_empty());
+    }
+
+    #[test]
+    fn unknown_key_names_key_and_line() {
+        let t = GOOD.replace("mass = 99.0", "mass = 99.0\nmas = 3.0");
+        let e = parse(&t).unwrap_err().to_string();
+        assert!(e.contains("user.toml:9:") && e.contains("mas"), "{e}");
+    }
+
+    #[test]
+    fn missing_key_is_reported() {
+        let t = GOOD.replace("caster_trail = 0.05\n", "");
+        let e = parse(&t).unwrap_err().to_string();
+        assert!(e.contains("caster_trail"), "{e}");
+    }
+
+    #[test]
+    fn negative_value_names_key_and_line() {
+        let t = GOOD.replace("caster_base = 0.40", "caster_base = -0.40");
+        let e = parse(&t)
+            .unwrap()
+            .model(Stability::Warn)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "user.toml:5: chair.caster_base = -0.4: must be greater than zero"
+        );
+    }
+
+    #[test]
+    fn nan_is_refused() {
+        let t = GOOD.replace("rolling_resistance = 14.0", "rolling_resistance = nan");
+        let e = parse(&t)
+            .unwrap()
+            .model(Stability::Warn)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("user.toml:10: dynamics.rolling_resistance") && e.contains("finite"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn stability_limit_enforced_or_warned() {
+        let t = GOOD.replace("mass = 99.0", "mass = 12.0");
+        let src = parse(&t).unwrap();
+        let e = src.model(Stability::Enforce).unwrap_err().to_string();
+        assert!(
+            e.contains("user.toml:8: dynamics.mass = 12") && e.contains("18 kg"),
+            "{e}"
+        );
+        let m = src.model(Stability::Warn).unwrap();
+        assert_eq!(m.warnings.len(), 1);
+        let t = GOOD.replace("yaw_inertia = 7.05", "yaw_inertia = 0.5");
+        let e = parse(&t)
+            .unwrap()
+            .model(Stability::Enforce)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("dynamics.yaw_inertia"), "{e}");
+    }
+}

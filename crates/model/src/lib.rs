@@ -1,1 +1,189 @@
-//! ergo-model (work in progress).
+//! IRE and WSC dynamic models of the wheelchair-user system (Chénier, Bigras &
+//! Aissaoui 2015), for the real-time loop and the offline tools.
+//!
+//! `no_std`, no heap, `f64`. Both models implement [`ChairModel`]: step with the two
+//! propulsive moments and a time step, read the wheel speeds, caster angles and the
+//! chair's planar pose. Conventions (index 0 = right, y to the left, yaw
+//! counter-clockwise positive) and every equation are in `docs/model.md`.
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+mod engine;
+mod ire;
+pub mod kinematics;
+mod params;
+mod state;
+mod wsc;
+
+pub use ire::Ire;
+pub use kinematics::{CasterObserver, LEFT, RIGHT};
+pub use params::{
+    ChairDynamics, ChairGeometry, ParamError, ParamField, MIN_STABLE_MASS_KG,
+    MIN_STABLE_YAW_INERTIA_KG_M2,
+};
+pub use state::{ChairState, Pose};
+pub use wsc::Wsc;
+
+use engine::Plant;
+
+/// A wheelchair-user model stepped at a fixed rate.
+pub trait ChairModel {
+    /// Advances the model by `dt_s` seconds with the propulsive moments (N·m) held
+    /// constant over the step. Allocation-free, bounded work.
+    fn step(&mut self, torque_right_nm: f64, torque_left_nm: f64, dt_s: f64);
+    /// Current state.
+    fn state(&self) -> &ChairState;
+    /// Replaces the state (e.g. the validation's drift reset to measured kinematics).
+    fn set_state(&mut self, state: ChairState);
+    /// Replaces the dynamic parameters, keeping the state.
+    fn set_dynamics(&mut self, dynamics: ChairDynamics);
+    /// Geometry in use.
+    fn geometry(&self) -> &ChairGeometry;
+    /// Dynamics in use.
+    fn dynamics(&self) -> &ChairDynamics;
+
+    /// Rear wheel speeds `[right, left]` (rad/s).
+    fn wheel_speeds(&self) -> [f64; 2] {
+        self.state().wheel_speed
+    }
+    /// Caster angles `[right, left]` (rad).
+    fn caster_angles(&self) -> [f64; 2] {
+        self.state().caster_angle
+    }
+    /// Planar pose in world coordinates.
+    fn pose(&self) -> Pose {
+        self.state().pose
+    }
+    /// Back to rest at the origin, casters trailing.
+    fn reset(&mut self) {
+        self.set_state(ChairState::REST);
+    }
+}
+
+/// A model: one of the two dynamics plus its state and the shared integrator.
+#[derive(Debug, Clone, Copy)]
+pub struct Model<P> {
+    plant: P,
+    state: ChairState,
+}
+
+/// The IRE model, eq. (1)–(5).
+pub type IreModel = Model<Ire>;
+/// The WSC model, eq. (11)–(15).
+pub type WscModel = Model<Wsc>;
+
+impl Model<Ire> {
+    /// IRE model at rest.
+    pub fn new(geom: ChairGeometry, dynamics: ChairDynamics) -> Self {
+        Model {
+            plant: Ire { geom, dynamics },
+            state: ChairState::REST,
+        }
+    }
+}
+
+impl Model<Wsc> {
+    /// WSC model at rest.
+    pub fn new(geom: ChairGeometry, dynamics: ChairDynamics) -> Self {
+        Model {
+            plant: Wsc { geom, dynamics },
+            state: ChairState::REST,
+        }
+    }
+}
+
+#[allow(private_bounds)]
+impl<P: Plant> ChairModel for Model<P> {
+    fn step(&mut self, torque_right_nm: f64, torque_left_nm: f64, dt_s: f64) {
+        if !(dt_s > 0.0) || !dt_s.is_finite() {
+            return;
+        }
+        engine::step(
+            &self.plant,
+            &mut self.state,
+            [torque_right_nm, torque_left_nm],
+            dt_s,
+        );
+    }
+    fn state(&self) -> &ChairState {
+        &self.state
+    }
+    fn set_state(&mut self, state: ChairState) {
+        self.state = state;
+    }
+    fn set_dynamics(&mut self, dynamics: ChairDynamics) {
+        self.plant.set_dynamics(dynamics);
+    }
+    fn geometry(&self) -> &ChairGeometry {
+        self.plant.geometry()
+    }
+    fn dynamics(&self) -> &ChairDynamics {
+        self.plant.dynamics()
+    }
+}
+
+/// Which model to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelKind {
+    /// Independent-rollers ergometer model.
+    Ire,
+    /// Wheelchair on straight and curvilinear paths.
+    Wsc,
+}
+
+/// Either model, chosen at run time without allocation or dynamic dispatch.
+#[derive(Debug, Clone, Copy)]
+pub enum AnyModel {
+    /// IRE.
+    Ire(IreModel),
+    /// WSC.
+    Wsc(WscModel),
+}
+
+impl AnyModel {
+    /// A model of `kind` at rest.
+    pub fn new(kind: ModelKind, geom: ChairGeometry, dynamics: ChairDynamics) -> Self {
+        match kind {
+            ModelKind::Ire => AnyModel::Ire(IreModel::new(geom, dynamics)),
+            ModelKind::Wsc => AnyModel::Wsc(WscModel::new(geom, dynamics)),
+        }
+    }
+    /// Which model this is.
+    pub fn kind(&self) -> ModelKind {
+        match self {
+            AnyModel::Ire(_) => ModelKind::Ire,
+            AnyModel::Wsc(_) => ModelKind::Wsc,
+        }
+    }
+}
+
+macro_rules! dispatch {
+    ($self:ident, $m:ident => $e:expr) => {
+        match $self {
+            AnyModel::Ire($m) => $e,
+            AnyModel::Wsc($m) => $e,
+        }
+    };
+}
+
+impl ChairModel for AnyModel {
+    fn step(&mut self, torque_right_nm: f64, torque_left_nm: f64, dt_s: f64) {
+        dispatch!(self, m => m.step(torque_right_nm, torque_left_nm, dt_s))
+    }
+    fn state(&self) -> &ChairState {
+        dispatch!(self, m => m.state())
+    }
+    fn set_state(&mut self, state: ChairState) {
+        dispatch!(self, m => m.set_state(state))
+    }
+    fn set_dynamics(&mut self, dynamics: ChairDynamics) {
+        dispatch!(self, m => m.set_dynamics(dynamics))
+    }
+    fn geometry(&self) -> &ChairGeometry {
+        dispatch!(self, m => m.geometry())
+    }
+    fn dynamics(&self) -> &ChairDynamics {
+        dispatch!(self, m => m.dynamics())
+    }
+}

@@ -1,0 +1,176 @@
+//! WSC model, eq. (11)–(15): both rear wheels coupled through the chair's mass and
+//! yaw inertia; the rolling resistance acts at the two freely swivelling casters.
+
+use crate::engine::{Plant, Slip};
+use crate::kinematics::{body_speeds, caster_rolling_jacobian, caster_swivel_rate};
+use crate::params::{ChairDynamics, ChairGeometry};
+use crate::state::ChairState;
+
+/// WSC dynamics.
+#[derive(Debug, Clone, Copy)]
+pub struct Wsc {
+    pub(crate) geom: ChairGeometry,
+    pub(crate) dynamics: ChairDynamics,
+}
+
+/// Below this rolling speed (m/s) a caster counts as not rolling, and the chair as at
+/// rest when both wheels are exactly still. Far below any physical speed; only there
+/// to absorb the last bits of an event crossing.
+const ROLLING_EPS_M_S: f64 = 1e-9;
+/// The chair is snapped to rest when its contact speeds are this small (m/s) after an
+/// event: ends a turning coast-down cleanly instead of flipping directions forever.
+const REST_SNAP_M_S: f64 = 1e-7;
+
+impl Wsc {
+    /// Generalised propulsive force (Fx in N, yaw moment in N·m) from the two moments.
+    fn applied(&self, torque: [f64; 2]) -> [f64; 2] {
+        let r = self.geom.rear_wheel_radius();
+        [
+            (torque[0] + torque[1]) / r,
+            self.geom.rear_track() / (2.0 * r) * (torque[0] - torque[1]),
+        ]
+    }
+
+    /// Body accelerations (ẍ, φ̈) for applied generalised force `q` and caster
+    /// friction forces `f` (N, along each caster heading, positive opposing forward
+    /// rolling): eq. (11) and (12).
+    fn body_accel(&self, s: &ChairState, q: [f64; 2], f: [f64; 2]) -> [f64; 2] {
+        let mut fx = q[0];
+        let mut tz = q[1];
+        for i in 0..2 {
+            let j = caster_rolling_jacobian(&self.geom, i, s.caster_angle[i]);
+            fx -= f[i] * j[0];
+            tz -= f[i] * j[1];
+        }
+        [fx / self.dynamics.mass(), tz / self.dynamics.yaw_inertia()]
+    }
+
+    /// Rate of change of caster `i`'s rolling speed under body acceleration `a`.
+    fn rolling_accel(&self, s: &ChairState, i: usize, a: [f64; 2]) -> f64 {
+        let g = &self.geom;
+        let (v, w) = body_speeds(g, s.wheel_speed);
+        let al = s.caster_angle[i];
+        let j = caster_rolling_jacobian(g, i, al);
+        let (sn, cs) = libm::sincos(al);
+        // d/dα of the Jacobian, times α̇ (the heading turns under the pivot).
+        let y = crate::kinematics::caster_pivot_y(g, i);
+        let dj = [-sn, g.caster_base() * cs + y * sn];
+        let ad = caster_swivel_rate(g, i, al, v, w);
+        j[0] * a[0] + j[1] * a[1] + ad * (dj[0] * v + dj[1] * w)
+    }
+
+    /// Static friction check at rest: the caster forces f (|fᵢ| ≤ Froll/2) that would
+    /// balance the applied force exactly, if they exist.
+    fn holds_at_rest(&self, s: &ChairState, q: [f64; 2]) -> bool {
+        let j0 = caster_rolling_jacobian(&self.geom, 0, s.caster_angle[0]);
+        let j1 = caster_rolling_jacobian(&self.geom, 1, s.caster_angle[1]);
+        let fmax = 0.5 * self.dynamics.rolling_resistance();
+        // Solve f0·j0 + f1·j1 = q.
+        let det = j0[0] * j1[1] - j1[0] * j0[1];
+        let scale = 1.0 + self.geom.caster_base() + self.geom.caster_track();
+        let tol = 1e-12 * fmax;
+        if det.abs() > 1e-9 * scale * scale {
+            let f0 = (q[0] * j1[1] - j1[0] * q[1]) / det;
+            let f1 = (j0[0] * q[1] - q[0] * j0[1]) / det;
+            f0.abs() <= fmax + tol && f1.abs() <= fmax + tol
+        } else {
+            // Degenerate caster pose (both sideways): only what one caster direction
+            // can resist is held; check |q| against the larger column's reach.
+            let n0 = libm::hypot(j0[0], j0[1]);
+            let n1 = libm::hypot(j1[0], j1[1]);
+            let qn = libm::hypot(q[0], q[1]);
+            // q must be parallel to the common column direction and within reach.
+            let (jc, nc) = if n0 >= n1 { (j0, n0) } else { (j1, n1) };
+            let cross = (jc[0] * q[1] - jc[1] * q[0]).abs();
+            cross <= 1e-9 * (1.0 + qn) * nc && qn <= fmax * (n0 + n1) + tol
+        }
+    }
+}
+
+impl Plant for Wsc {
+    fn geometry(&self) -> &ChairGeometry {
+        &self.geom
+    }
+    fn dynamics(&self) -> &ChairDynamics {
+        &self.dynamics
+    }
+    fn set_dynamics(&mut self, d: ChairDynamics) {
+        self.dynamics = d;
+    }
+    fn rolling_speeds(&self, s: &ChairState) -> [f64; 2] {
+        let (v, w) = body_speeds(&self.geom, s.wheel_speed);
+        [
+            crate::kinematics::caster_rolling_speed(&self.geom, 0, s.caster_angle[0], v, w),
+            crate::kinematics::caster_rolling_speed(&self.geom, 1, s.caster_angle[1], v, w),
+        ]
+    }
+
+    fn resolve(&self, s: &ChairState, torque: [f64; 2]) -> [Slip; 2] {
+        let q = self.applied(torque);
+        let fmax = 0.5 * self.dynamics.rolling_resistance();
+        if s.wheel_speed == [0.0, 0.0] {
+            if self.holds_at_rest(s, q) {
+                return [Slip::Stuck, Slip::Stuck];
+            }
+            // Breakaway (Karnopp): pick the kinetic friction directions consistent
+            // with the motion they produce.
+            for &d0 in &[Slip::Forward, Slip::Backward] {
+                for &d1 in &[Slip::Forward, Slip::Backward] {
+                    let f = [fmax * d0.sign(), fmax * d1.sign()];
+                    let a = self.body_accel(s, q, f);
+                    if Slip::of(self.rolling_accel(s, 0, a)) == d0
+                        && Slip::of(self.rolling_accel(s, 1, a)) == d1
+                    {
+                        return [d0, d1];
+                    }
+                }
+            }
+            // No consistent pair: follow the frictionless tendency.
+            let a = self.body_accel(s, q, [0.0, 0.0]);
+            return [
+                Slip::of(self.rolling_accel(s, 0, a)),
+                Slip::of(self.rolling_accel(s, 1, a)),
+            ];
+        }
+        let u = self.rolling_speeds(s);
+        let mut slip = [Slip::of(u[0]), Slip::of(u[1])];
+        for i in 0..2 {
+            if u[i].abs() <= ROLLING_EPS_M_S {
+                // A caster passing through zero rolling speed while the chair moves:
+                // it goes the way the rest of the system pushes it.
+                let k = 1 - i;
+                let mut f = [0.0; 2];
+                if u[k].abs() > ROLLING_EPS_M_S {
+                    f[k] = fmax * Slip::of(u[k]).sign();
+                }
+                let a = self.body_accel(s, q, f);
+                slip[i] = Slip::of(self.rolling_accel(s, i, a));
+            }
+        }
+        slip
+    }
+
+    fn wheel_accel(&self, s: &ChairState, torque: [f64; 2], slip: [Slip; 2]) -> [f64; 2] {
+        if slip == [Slip::Stuck, Slip::Stuck] {
+            return [0.0, 0.0];
+        }
+        let fmax = 0.5 * self.dynamics.rolling_resistance();
+        let a = self.body_accel(
+            s,
+            self.applied(torque),
+            [fmax * slip[0].sign(), fmax * slip[1].sign()],
+        );
+        // Eq. (13).
+        let r = self.geom.rear_wheel_radius();
+        let turn = a[1] * self.geom.rear_track() / (2.0 * r);
+        [a[0] / r + turn, a[0] / r - turn]
+    }
+
+    fn settle(&self, s: &mut ChairState) {
+        let (v, w) = body_speeds(&self.geom, s.wheel_speed);
+        let reach = self.geom.caster_base() + self.geom.rear_track() + self.geom.caster_track();
+        if v.abs() <= REST_SNAP_M_S && (w * reach).abs() <= REST_SNAP_M_S {
+            s.wheel_speed = [0.0, 0.0];
+        }
+    }
+}
