@@ -1,7 +1,15 @@
 //! `ergo`: the ergometer tools. One module per subcommand.
 
+mod bench;
+mod bench_loop;
+mod bench_model;
 mod cli_error;
+mod ctl;
+mod identify;
+mod record;
 mod simulate;
+mod top;
+mod validate;
 
 use clap::{Parser, Subcommand};
 use cli_error::CliError;
@@ -17,12 +25,31 @@ struct Cli {
 enum Command {
     /// Replay recorded propulsive moments through the IRE or WSC model.
     Simulate(simulate::Args),
+    /// Identify m, I0y and Froll from a recorded session (writes a user.toml).
+    Identify(identify::Args),
+    /// Compare IRE and WSC predictions with a recorded session (paper's Table 4 / Fig. 4).
+    Validate(validate::Args),
+    /// Record the daemon's telemetry to a session CSV.
+    Record(record::Args),
+    /// Live terminal view of the running daemon.
+    Top(top::Args),
+    /// Control the running daemon: start, stop, reset, status.
+    Ctl(ctl::Args),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(bench::Bench),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result: Result<(), CliError> = match cli.command {
         Command::Simulate(a) => simulate::run(a),
+        Command::Identify(a) => identify::run(a),
+        Command::Validate(a) => validate::run(a),
+        Command::Record(a) => record::run(a),
+        Command::Top(a) => top::run(a),
+        Command::Ctl(a) => ctl::run(a),
+        Command::Bench(b) => bench::run(b),
     };
     if let Err(e) = result {
         eprintln!("ergo: {e}");
