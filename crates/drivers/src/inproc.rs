@@ -1,0 +1,162 @@
+//! In-process transport: two lock-free single-producer/single-consumer rings
+//! (`rtrb`), preallocated at [`pair`] time. Same semantics as SocketCAN: `send` never
+//! blocks; a full ring drops the frame, counts it and returns [`SendError::QueueFull`].
+//!
+//! Each endpoint is `Send` and can move to its own thread (the daemon's loop on one
+//! side, the built-in simulator on the other).
+
+use crate::transport::{
+    BusErrorEvent, BusErrorFlags, CanTransport, Received, RecvError, SendError, TransportCounters,
+};
+use core::time::Duration;
+use ergo_can_codec::CanFrame;
+use rtrb::{Consumer, Producer, RingBuffer};
+
+/// One end of an in-process CAN link.
+pub struct InProcEndpoint {
+    tx: Producer<Received>,
+    rx: Consumer<Received>,
+    counters: TransportCounters,
+    fd: bool,
+}
+
+impl core::fmt::Debug for InProcEndpoint {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("InProcEndpoint")
+            .field("counters", &self.counters)
+            .field("fd", &self.fd)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Two connected endpoints; each direction buffers up to `capacity` items (at least 1).
+/// Both ends accept CAN FD frames.
+pub fn pair(capacity: usize) -> (InProcEndpoint, InProcEndpoint) {
+    let cap = capacity.max(1);
+    let (a_tx, b_rx) = RingBuffer::new(cap);
+    let (b_tx, a_rx) = RingBuffer::new(cap);
+    (
+        InProcEndpoint {
+            tx: a_tx,
+            rx: a_rx,
+            counters: TransportCounters::default(),
+            fd: true,
+        },
+        InProcEndpoint {
+            tx: b_tx,
+            rx: b_rx,
+            counters: TransportCounters::default(),
+            fd: true,
+        },
+    )
+}
+
+impl InProcEndpoint {
+    /// Restricts this endpoint to classic CAN (FD frames then fail with
+    /// [`SendError::FdNotEnabled`]), mirroring a classic SocketCAN socket.
+    pub fn classic_only(mut self) -> Self {
+        self.fd = false;
+        self
+    }
+
+    /// Sends `frame` stamped with `timestamp` (e.g. simulated time) for the peer.
+    pub fn send_with_timestamp(
+        &mut self,
+        frame: &CanFrame,
+        timestamp: Option<Duration>,
+    ) -> Result<(), SendError> {
+        if let Err(e) = frame.validate() {
+            self.counters.tx_errors += 1;
+            return Err(SendError::InvalidFrame(e));
+        }
+        if frame.fd && !self.fd {
+            self.counters.tx_errors += 1;
+            return Err(SendError::FdNotEnabled);
+        }
+        if self.tx.is_abandoned() {
+            self.counters.tx_errors += 1;
+            return Err(SendError::Disconnected);
+        }
+        let mut f = *frame;
+        // Bytes beyond `len` are not on the wire; zero them like a kernel would.
+        let n = f.len as usize;
+        f.data[n..].fill(0);
+        match self.tx.push(Received::Frame {
+            frame: f,
+            timestamp,
+        }) {
+            Ok(()) => {
+                self.counters.tx_frames += 1;
+                Ok(())
+            }
+            Err(_) => {
+                self.counters.tx_dropped += 1;
+                Err(SendError::QueueFull)
+            }
+        }
+    }
+
+    /// Makes the peer receive a bus error event (simulated error frame). Returns
+    /// `QueueFull` (and counts a drop) if the peer's ring is full.
+    pub fn inject_bus_error(&mut self, event: BusErrorEvent) -> Result<(), SendError> {
+        match self.tx.push(Received::BusError(event)) {
+            Ok(()) => Ok(()),
+            Err(_) => {
+                self.counters.tx_dropped += 1;
+                Err(SendError::QueueFull)
+            }
+        }
+    }
+
+    /// Convenience: inject an event with just `flags`.
+    pub fn inject_bus_error_flags(&mut self, flags: u32) -> Result<(), SendError> {
+        self.inject_bus_error(BusErrorEvent {
+            flags: BusErrorFlags(flags),
+            tx_error_counter: None,
+            rx_error_counter: None,
+            timestamp: None,
+        })
+    }
+
+    /// Items waiting to be received.
+    pub fn pending(&self) -> usize {
+        self.rx.slots()
+    }
+
+    /// Whether the peer endpoint was dropped.
+    pub fn peer_gone(&self) -> bool {
+        self.tx.is_abandoned()
+    }
+}
+
+impl CanTransport for InProcEndpoint {
+    fn send(&mut self, frame: &CanFrame) -> Result<(), SendError> {
+        self.send_with_timestamp(frame, None)
+    }
+
+    fn try_recv(&mut self) -> Result<Option<Received>, RecvError> {
+        let item = match self.rx.pop() {
+            Ok(item) => item,
+            // Check abandonment after a failed pop, then pop once more: the peer may
+            // have pushed its last items right before dropping.
+            Err(_) if self.rx.is_abandoned() => match self.rx.pop() {
+                Ok(item) => item,
+                Err(_) => return Err(RecvError::Disconnected),
+            },
+            Err(_) => return Ok(None),
+        };
+        match &item {
+            Received::Frame { .. } => self.counters.rx_frames += 1,
+            Received::BusError(e) => self.counters.count_bus_error(e.flags),
+        }
+        Ok(Some(item))
+    }
+
+    fn counters(&self) -> TransportCounters {
+        self.counters
+    }
+
+    fn supports_fd(&self) -> bool {
+        self.fd
+    }
+}
