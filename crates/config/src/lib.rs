@@ -4,6 +4,10 @@
 //! raw structs, then validation into the model's checked types. Every error names
 //! the file, the line and the key, and says how to fix it.
 
+mod daemon;
+
+pub use daemon::*;
+
 use std::fmt;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -108,8 +112,9 @@ pub struct FitReport {
     pub window_s: Option<f64>,
 }
 
-/// The whole `user.toml` as written. Sections other than `[chair]` and
-/// `[dynamics]` belong to the daemon and are validated there.
+/// The whole `user.toml` as written. `[loop]`, `[can]`, `[safety]`, `[hardware]` and
+/// `[telemetry]` belong to the daemon: optional here so offline tools read a file
+/// that has only `[chair]`/`[dynamics]`, required by [`ConfigSource::daemon`].
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawUserConfig {
@@ -119,6 +124,17 @@ pub struct RawUserConfig {
     pub dynamics: RawDynamics,
     /// `[fit]`, when the file came out of `ergo identify`.
     pub fit: Option<FitReport>,
+    /// `[loop]`.
+    #[serde(rename = "loop")]
+    pub loop_: Option<Spanned<RawLoop>>,
+    /// `[can]`.
+    pub can: Option<Spanned<RawCan>>,
+    /// `[safety]`.
+    pub safety: Option<Spanned<RawSafety>>,
+    /// `[hardware]`.
+    pub hardware: Option<Spanned<RawHardware>>,
+    /// `[telemetry]`.
+    pub telemetry: Option<Spanned<RawTelemetry>>,
 }
 
 /// A parsed file: its text (for line numbers) and the raw structs.
