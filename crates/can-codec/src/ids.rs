@@ -60,3 +60,15 @@ pub mod len {
     /// Drive heartbeat payload length.
     pub const DRIVE_HEARTBEAT: u8 = 4;
 }
+
+/// Position of `id` in [`ALL`] (a dense index for per-ID state such as alive checkers).
+pub const fn index_of(id: u16) -> Option<usize> {
+    let mut i = 0;
+    while i < ALL.len() {
+        if ALL[i] == id {
+            return Some(i);
+        }
+        i += 1;
+    }
+    None
+}

@@ -9,6 +9,8 @@
 //!   and value ranges, [`Message::encode`] validates ranges and seals the CRC.
 //! * [`AliveChecker`]: per-source alive-counter supervision (repeated / reordered /
 //!   jumped counters, staleness in cycles).
+//! * [`RxSupervisor`]: decode + alive check + reject counters per received frame;
+//!   [`TxAlive`]: per-ID transmit counters.
 //! * [`busload`]: worst-case frame lengths and schedule bus load.
 //! * [`candump`]: `candump -l` log lines (write and parse).
 //! * [`units`]: SI ↔ raw conversions.
@@ -26,6 +28,7 @@ pub mod crc;
 pub mod frame;
 pub mod ids;
 pub mod messages;
+pub mod supervisor;
 pub mod units;
 
 mod error;
@@ -37,3 +40,4 @@ pub use messages::{
     ControlBits, DriveConfig, DriveControl, DriveHeartbeat, DriveState, FaultCode, FaultFlags,
     FaultReport, HostHeartbeat, HostState, Message, RollerStatus, Side, VelocityCommand,
 };
+pub use supervisor::{Rejection, RxCounters, RxSupervisor, TxAlive};
