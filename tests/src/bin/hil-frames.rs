@@ -2,8 +2,9 @@
 //! vcan between two processes, classic CAN and CAN FD, and every kind of bad frame is
 //! rejected (and counted) by the receiving process.
 //!
-//! `hil-frames [--iface vcan0]` opens a CAN FD raw socket, spawns itself as the peer
-//! (`--peer`, a second process with its own socket) and walks a deterministic list of
+//! `hil-frames [--iface vcan0]` opens the drivers crate's SocketCAN transport (CAN FD
+//! socket, non-blocking), spawns itself as the peer (`--peer`, a second process with its
+//! own transport) and walks a deterministic list of
 //! cases that both processes generate identically:
 //!
 //! * every [`Message`] variant with boundary values, as classic frames, then the same
@@ -17,22 +18,20 @@
 //!   without BRS) echoed verbatim, so the kernel path itself is covered.
 //!
 //! At the end the peer reports its counters (accepted, rejected by the codec,
-//! rejected by the alive check, mismatches) and both sides compare them with the
-//! expected figures. Exit 0 only if everything matched. Lock-step, no timing
+//! rejected by the alive check, mismatches) and both sides compare them, and their
+//! transports' frame counters, with the expected figures. Exit 0 only if everything matched. Lock-step, no timing
 //! assertions: timeouts are only there so a broken peer cannot hang the suite.
 
 use std::process::{Command, ExitCode, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use ergo_can_codec::{
     crc, AliveChecker, AliveCounter, AliveError, CanFrame, ControlBits, DecodeError, DriveConfig,
     DriveControl, DriveHeartbeat, DriveState, FaultCode, FaultFlags, FaultReport, HostHeartbeat,
-    HostState, Message, RollerStatus, Side, VelocityCommand, FD_MAX_LEN,
+    HostState, Message, RollerStatus, Side, VelocityCommand,
 };
-use socketcan::id::FdFlags;
-use socketcan::{
-    CanAnyFrame, CanDataFrame, CanFdFrame, CanFdSocket, EmbeddedFrame, ExtendedId, Id, Socket,
-    StandardId,
+use ergo_drivers::{
+    CanTransport, Received, SocketCanConfig, SocketCanTransport, TransportCounters,
 };
 
 /// Harness control frames use extended IDs: the protocol uses 11-bit IDs only, so they
@@ -591,84 +590,66 @@ fn build(id: u32, ext: bool, fd: bool, brs: bool, payload: &[u8]) -> Result<CanF
     Ok(f)
 }
 
-// --- socket glue ---------------------------------------------------------------------
+// --- transport glue --------------------------------------------------------------
 
+/// One process's end of the bus: the drivers crate's non-blocking SocketCAN transport
+/// (CAN FD socket), polled with a bounded wait.
 struct Bus {
-    sock: CanFdSocket,
-    iface: String,
+    t: SocketCanTransport,
 }
 
 impl Bus {
     fn open(iface: &str) -> Result<Bus, String> {
-        let sock = CanFdSocket::open(iface)
-            .map_err(|e| format!("cannot open CAN FD socket on {iface}: {e}"))?;
-        Ok(Bus {
-            sock,
-            iface: iface.to_string(),
-        })
+        let cfg = SocketCanConfig::new(iface).with_fd(true);
+        let t = SocketCanTransport::open(&cfg).map_err(|e| format!("{e}"))?;
+        Ok(Bus { t })
     }
 
-    fn send(&self, f: &CanFrame) -> Result<(), String> {
-        let id: Id = if f.extended {
-            ExtendedId::new(f.id)
-                .ok_or("extended id out of range")?
-                .into()
-        } else {
-            StandardId::new(f.id as u16)
-                .ok_or("standard id out of range")?
-                .into()
-        };
-        let frame: CanAnyFrame = if f.fd {
-            let flags = if f.brs {
-                FdFlags::BRS
-            } else {
-                FdFlags::empty()
-            };
-            CanFdFrame::with_flags(id, f.payload(), flags)
-                .ok_or("cannot build FD frame")?
-                .into()
-        } else {
-            CanDataFrame::new(id, f.payload())
-                .ok_or("cannot build classic frame")?
-                .into()
-        };
-        // A lock-step exchange never fills the queue; a failure here is a real error.
-        self.sock
-            .write_frame(&frame)
-            .map_err(|e| format!("write to {}: {e}", self.iface))
+    fn send(&mut self, f: &CanFrame) -> Result<(), String> {
+        // A lock-step exchange never fills a queue: any drop here is a real failure.
+        self.t
+            .send(f)
+            .map_err(|e| format!("send {f:?} on {}: {e}", self.t.iface()))
     }
 
-    /// Next data frame (classic or FD) within `timeout`; remote/error frames are errors
-    /// here because nobody on this test bus sends them.
-    fn recv(&self, timeout: Duration) -> Result<CanFrame, String> {
-        let any = self
-            .sock
-            .read_frame_timeout(timeout)
-            .map_err(|e| format!("no frame on {} within {timeout:?}: {e}", self.iface))?;
-        let (id, ext, fd, brs, data): (Id, bool, bool, bool, &[u8]) = match &any {
-            CanAnyFrame::Normal(d) => (d.id(), d.is_extended(), false, false, d.data()),
-            CanAnyFrame::Fd(d) => (d.id(), d.is_extended(), true, d.is_brs(), d.data()),
-            CanAnyFrame::Remote(_) => return Err("unexpected remote frame".into()),
-            CanAnyFrame::Error(e) => return Err(format!("unexpected error frame {e:?}")),
-        };
-        if data.len() > FD_MAX_LEN {
-            return Err(format!("frame longer than {FD_MAX_LEN} bytes"));
+    /// Next data frame within `timeout`; bus errors are failures (vcan has none).
+    fn recv(&mut self, timeout: Duration) -> Result<CanFrame, String> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.t.try_recv() {
+                Ok(Some(Received::Frame { frame, .. })) => return Ok(frame),
+                Ok(Some(Received::BusError(e))) => {
+                    return Err(format!("unexpected bus error on {}: {e:?}", self.t.iface()))
+                }
+                Ok(None) => {}
+                Err(e) => return Err(format!("receive on {}: {e}", self.t.iface())),
+            }
+            if Instant::now() >= deadline {
+                return Err(format!("no frame on {} within {timeout:?}", self.t.iface()));
+            }
+            std::thread::sleep(Duration::from_micros(200));
         }
-        let raw_id = match id {
-            Id::Standard(s) => s.as_raw() as u32,
-            Id::Extended(e) => e.as_raw(),
-        };
-        let mut f = CanFrame {
-            id: raw_id,
-            extended: ext,
-            fd,
-            brs,
-            len: data.len() as u8,
-            ..CanFrame::default()
-        };
-        f.data[..data.len()].copy_from_slice(data);
-        Ok(f)
     }
+
+    fn counters(&self) -> TransportCounters {
+        self.t.counters()
+    }
+}
+
+/// Fails unless the transport counted exactly `tx` sent and `rx` received frames and
+/// nothing dropped or failed.
+fn check_counters(who: &str, c: &TransportCounters, tx: u64, rx: u64) -> Result<(), String> {
+    let clean = c.tx_dropped == 0
+        && c.tx_errors == 0
+        && c.rx_errors == 0
+        && c.rx_ignored == 0
+        && c.error_frames == 0;
+    if c.tx_frames != tx || c.rx_frames != rx || !clean {
+        return Err(format!(
+            "{who} transport counters {c:?}: expected tx_frames {tx}, rx_frames {rx}, no drops or errors"
+        ));
+    }
+    Ok(())
 }
 
 fn ctrl(id: u32, payload: &[u8]) -> CanFrame {
@@ -713,7 +694,7 @@ fn judge(frame: &CanFrame, checkers: &mut Vec<(u32, AliveChecker)>) -> (u8, Opti
 
 fn run_peer(iface: &str) -> Result<(), String> {
     let cases = cases()?;
-    let bus = Bus::open(iface)?;
+    let mut bus = Bus::open(iface)?;
     bus.send(&ctrl(CTRL_READY, &[]))?;
     let mut counts = Counts::default();
     let mut checkers = Vec::new();
@@ -786,6 +767,9 @@ fn run_peer(iface: &str) -> Result<(), String> {
         return Err(format!("peer: expected DONE, got {done:?}"));
     }
     bus.send(&ctrl(CTRL_REPORT, &counts.to_bytes()))?;
+    // READY + one reply per case + REPORT sent; every case + DONE received.
+    let n = cases.len() as u64;
+    check_counters("peer", &bus.counters(), n + 2, n + 1)?;
     if counts.mismatches != 0 {
         return Err(format!(
             "peer: {} case(s) judged differently than expected",
@@ -800,14 +784,14 @@ fn run_peer(iface: &str) -> Result<(), String> {
 fn run_main(iface: &str) -> Result<(), String> {
     let cases = cases()?;
     let expected_counts = Counts::expected(&cases);
-    let bus = Bus::open(iface)?;
+    let mut bus = Bus::open(iface)?;
     let exe = std::env::current_exe().map_err(|e| format!("current_exe: {e}"))?;
     let mut peer = Command::new(exe)
         .args(["--peer", "--iface", iface])
         .stdin(Stdio::null())
         .spawn()
         .map_err(|e| format!("cannot spawn the peer process: {e}"))?;
-    let result = drive(&bus, &cases, expected_counts);
+    let result = drive(&mut bus, &cases, expected_counts);
     if result.is_err() {
         let _ = peer.kill();
     }
@@ -831,7 +815,7 @@ fn run_main(iface: &str) -> Result<(), String> {
     Ok(())
 }
 
-fn drive(bus: &Bus, cases: &[Case], expected_counts: Counts) -> Result<(), String> {
+fn drive(bus: &mut Bus, cases: &[Case], expected_counts: Counts) -> Result<(), String> {
     let ready = bus.recv(PEER_START_TIMEOUT)?;
     if ready.id != CTRL_READY || !ready.extended {
         return Err(format!("expected READY from the peer, got {ready:?}"));
@@ -914,7 +898,11 @@ fn drive(bus: &Bus, cases: &[Case], expected_counts: Counts) -> Result<(), Strin
             "peer counters {counts:?} differ from the expected {expected_counts:?}"
         ));
     }
-    Ok(())
+    // Every case + DONE sent; READY + one reply per case + REPORT received.
+    let n = cases.len() as u64;
+    let c = bus.counters();
+    println!("transport counters: {c:?}");
+    check_counters("sender", &c, n + 1, n + 2)
 }
 
 fn main() -> ExitCode {
