@@ -13,6 +13,7 @@ use ergo_can_codec::busload::{
     self, BusTiming, FrameFormat, ScheduleEntry, DEFAULT_HEARTBEAT_HZ, MAX_BUS_LOAD,
 };
 use ergo_can_codec::units;
+use ergo_model::ModelKind;
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -50,6 +51,8 @@ pub struct RawLoop {
     pub allow_non_rt: Option<S<bool>>,
     /// Zero-moment calibration window at rest, ms (Ready captures moment offsets).
     pub calibration_ms: S<i64>,
+    /// `"wsc"` (default: straight and curvilinear paths) or `"ire"`.
+    pub model: Option<S<String>>,
 }
 
 /// `[can]` as written.
@@ -100,9 +103,6 @@ pub struct RawHardware {
     pub kind: S<String>,
     /// Scripted-user scenario of the simulator (sim only, required there).
     pub scenario: Option<S<String>>,
-    /// Repeat the scenario when it ends (sim only; default false: the user stops
-    /// pushing and the chair rolls out).
-    pub repeat: Option<S<bool>>,
     /// Start the loop (Ready → Running) without waiting for `ergo ctl start`
     /// (sim only; default false).
     pub autostart: Option<S<bool>>,
@@ -160,6 +160,8 @@ pub struct LoopConfig {
     pub allow_non_rt: bool,
     /// Zero-moment calibration window, ms (≥ 1 cycle).
     pub calibration_ms: u32,
+    /// Which model the loop runs.
+    pub model: ModelKind,
 }
 
 impl LoopConfig {
@@ -254,8 +256,6 @@ pub enum HardwareConfig {
         /// Scenario name as written (ergod checks it against the simulator's list and
         /// reports an unknown one with [`DaemonConfig::scenario_span`]).
         scenario: String,
-        /// Repeat the scenario.
-        repeat: bool,
         /// Go Running without a start command.
         autostart: bool,
     },
@@ -434,12 +434,28 @@ impl ConfigSource {
             MAX_CALIBRATION_MS as i64,
             "zero-moment calibration window must be 1..=10000 ms",
         )? as u32;
+        let model_kind = match &l.model {
+            None => ModelKind::Wsc,
+            Some(m) => match m.get_ref().as_str() {
+                "wsc" => ModelKind::Wsc,
+                "ire" => ModelKind::Ire,
+                other => {
+                    return Err(v.err(
+                        "loop.model",
+                        m.span(),
+                        format!("{other:?}"),
+                        "must be \"wsc\" (curvilinear paths, the default) or \"ire\" (independent rollers)",
+                    ))
+                }
+            },
+        };
         let loop_ = LoopConfig {
             rate,
             priority,
             core,
             allow_non_rt,
             calibration_ms,
+            model: model_kind,
         };
 
         // [hardware] (before [can]: the interface is required only for socketcan)
@@ -466,7 +482,6 @@ impl ConfigSource {
                 (
                     HardwareConfig::Sim {
                         scenario,
-                        repeat: h.repeat.as_ref().map(|b| *b.get_ref()).unwrap_or(false),
                         autostart: h.autostart.as_ref().map(|b| *b.get_ref()).unwrap_or(false),
                     },
                     Some(sc.span()),
@@ -475,9 +490,6 @@ impl ConfigSource {
             "socketcan" => {
                 if let Some(s) = &h.scenario {
                     return Err(sim_only(&v, "hardware.scenario", s.span(), s.get_ref()));
-                }
-                if let Some(s) = &h.repeat {
-                    return Err(sim_only(&v, "hardware.repeat", s.span(), s.get_ref()));
                 }
                 if let Some(s) = &h.autostart {
                     return Err(sim_only(&v, "hardware.autostart", s.span(), s.get_ref()));
@@ -800,7 +812,11 @@ impl DaemonConfig {
         let l = &self.loop_;
         let _ = writeln!(
             s,
-            "loop: {} Hz, SCHED_FIFO {}, core {}, non-RT run {}, calibration {} ms ({} cycles)",
+            "loop: {} model at {} Hz, SCHED_FIFO {}, core {}, non-RT run {}, calibration {} ms ({} cycles)",
+            match l.model {
+                ModelKind::Wsc => "WSC",
+                ModelKind::Ire => "IRE",
+            },
             l.rate.hz(),
             l.priority,
             l.core
@@ -843,12 +859,10 @@ impl DaemonConfig {
         let _ = match &self.hardware {
             HardwareConfig::Sim {
                 scenario,
-                repeat,
                 autostart,
             } => writeln!(
                 s,
-                "hardware: built-in simulator, scenario {scenario:?}{}{}",
-                if *repeat { ", repeated" } else { "" },
+                "hardware: built-in simulator, scenario {scenario:?}{}",
                 if *autostart { ", autostart" } else { "" }
             ),
             HardwareConfig::SocketCan => writeln!(s, "hardware: socketcan"),

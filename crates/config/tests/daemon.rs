@@ -331,7 +331,6 @@ fn mode_dependent_keys() {
         d.hardware,
         HardwareConfig::Sim {
             scenario: "push".into(),
-            repeat: false,
             autostart: true
         }
     );
@@ -349,6 +348,29 @@ fn service_names_are_checked() {
     ));
     assert!(
         e.contains("telemetry.control_service") && e.contains("differ"),
+        "{e}"
+    );
+}
+
+#[test]
+fn model_kind_is_chosen_or_refused() {
+    let d = parse(FULL).unwrap().daemon().unwrap();
+    assert_eq!(d.loop_.model, ergo_model::ModelKind::Wsc);
+    let t = FULL.replace(
+        "calibration_ms = 200",
+        "calibration_ms = 200\nmodel = \"ire\"",
+    );
+    assert_eq!(
+        parse(&t).unwrap().daemon().unwrap().loop_.model,
+        ergo_model::ModelKind::Ire
+    );
+    let t = FULL.replace(
+        "calibration_ms = 200",
+        "calibration_ms = 200\nmodel = \"lagrange\"",
+    );
+    let e = daemon_err(&t);
+    assert!(
+        e.starts_with(&format!("user.toml:{}: loop.model", line_of(&t, "model"))),
         "{e}"
     );
 }
