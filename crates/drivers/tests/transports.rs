@@ -196,7 +196,7 @@ struct DropEveryOther<T> {
 impl<T: CanTransport> CanTransport for DropEveryOther<T> {
     fn send(&mut self, f: &CanFrame) -> Result<(), SendError> {
         self.n += 1;
-        if self.n % 2 == 0 {
+        if self.n.is_multiple_of(2) {
             return Ok(()); // silently lost on the "bus"
         }
         self.inner.send(f)
@@ -218,7 +218,7 @@ fn transports_can_be_wrapped_and_boxed() {
         boxed.send(&f).unwrap();
     }
     let mut got = 0;
-    while (&mut b).try_recv().unwrap().is_some() {
+    while b.try_recv().unwrap().is_some() {
         got += 1;
     }
     assert_eq!(got, 3);
