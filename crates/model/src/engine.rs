@@ -8,7 +8,7 @@
 //! trajectory), the directions are re-resolved there with the standstill rule, and
 //! the rest of the step is integrated. See `docs/model.md`.
 
-use crate::kinematics::{body_speeds, caster_swivel_rate, wrap_angle};
+use crate::kinematics::{body_speeds, swivel_rate_sc, wrap_angle, CasterTrig};
 use crate::params::{ChairDynamics, ChairGeometry};
 use crate::state::ChairState;
 
@@ -50,11 +50,17 @@ pub(crate) trait Plant {
     fn dynamics(&self) -> &ChairDynamics;
     fn set_dynamics(&mut self, d: ChairDynamics);
     /// Rolling speeds of the two friction elements, whose signs set the friction.
-    fn rolling_speeds(&self, s: &ChairState) -> [f64; 2];
+    fn rolling_speeds(&self, s: &ChairState, trig: &CasterTrig) -> [f64; 2];
     /// Friction directions at the start of a step (the standstill rule lives here).
-    fn resolve(&self, s: &ChairState, torque: [f64; 2]) -> [Slip; 2];
+    fn resolve(&self, s: &ChairState, trig: &CasterTrig, torque: [f64; 2]) -> [Slip; 2];
     /// Wheel angular accelerations `[right, left]` with the friction directions frozen.
-    fn wheel_accel(&self, s: &ChairState, torque: [f64; 2], slip: [Slip; 2]) -> [f64; 2];
+    fn wheel_accel(
+        &self,
+        s: &ChairState,
+        trig: &CasterTrig,
+        torque: [f64; 2],
+        slip: [Slip; 2],
+    ) -> [f64; 2];
     /// Called after an event: puts an element whose rolling speed just reached zero
     /// exactly at zero where that is meaningful (a wheel, or the whole chair at rest).
     fn settle(&self, s: &mut ChairState);
@@ -69,19 +75,98 @@ struct Deriv {
     pose_rate: [f64; 3],
 }
 
-fn deriv<P: Plant>(p: &P, s: &ChairState, torque: [f64; 2], slip: [Slip; 2]) -> Deriv {
+/// Sines and cosines of the three angles the right-hand side needs: both casters
+/// and the heading φ. RK4's stages move each angle by a small increment, so a
+/// stage's values come from the step's by the angle-addition formulas with a short
+/// Taylor series for the increment: three `sincos` per step instead of twelve.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Angles {
+    casters: CasterTrig,
+    heading: (f64, f64),
+}
+
+/// Increments below this (rad) use the series (error < 1e-17); larger ones call sincos.
+const SERIES_MAX_RAD: f64 = 0.05;
+
+#[inline]
+fn sincos_small(d: f64) -> (f64, f64) {
+    const S3: f64 = -1.0 / 6.0;
+    const S5: f64 = 1.0 / 120.0;
+    const S7: f64 = -1.0 / 5040.0;
+    const C2: f64 = -0.5;
+    const C4: f64 = 1.0 / 24.0;
+    const C6: f64 = -1.0 / 720.0;
+    const C8: f64 = 1.0 / 40320.0;
+    let d2 = d * d;
+    let s = d * (1.0 + d2 * (S3 + d2 * (S5 + d2 * S7)));
+    let c = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
+    (s, c)
+}
+
+#[inline]
+fn rotated(base: (f64, f64), delta: f64, angle: f64) -> (f64, f64) {
+    if delta.abs() > SERIES_MAX_RAD {
+        return libm::sincos(angle);
+    }
+    let (sd, cd) = sincos_small(delta);
+    (base.0 * cd + base.1 * sd, base.1 * cd - base.0 * sd)
+}
+
+impl Angles {
+    pub(crate) fn of(s: &ChairState) -> Self {
+        Angles {
+            casters: CasterTrig::of(s.caster_angle),
+            heading: libm::sincos(s.pose.phi_rad),
+        }
+    }
+    /// The angles of `stage`, which is the step's start moved by `delta` = [α1, α2, φ].
+    fn moved(&self, stage: &ChairState, delta: [f64; 3]) -> Self {
+        let c0 = rotated(
+            (self.casters.sin[0], self.casters.cos[0]),
+            delta[0],
+            stage.caster_angle[0],
+        );
+        let c1 = rotated(
+            (self.casters.sin[1], self.casters.cos[1]),
+            delta[1],
+            stage.caster_angle[1],
+        );
+        Angles {
+            casters: CasterTrig {
+                sin: [c0.0, c1.0],
+                cos: [c0.1, c1.1],
+            },
+            heading: rotated(self.heading, delta[2], stage.pose.phi_rad),
+        }
+    }
+}
+
+fn deriv<P: Plant>(p: &P, s: &ChairState, a: &Angles, torque: [f64; 2], slip: [Slip; 2]) -> Deriv {
     let g = p.geometry();
     let (v, w) = body_speeds(g, s.wheel_speed);
-    let (sp, cp) = libm::sincos(s.pose.phi_rad);
+    let (sp, cp) = a.heading;
+    let t = &a.casters;
     Deriv {
-        wheel_accel: p.wheel_accel(s, torque, slip),
+        wheel_accel: p.wheel_accel(s, t, torque, slip),
         wheel_speed: s.wheel_speed,
         caster_rate: [
-            caster_swivel_rate(g, 0, s.caster_angle[0], v, w),
-            caster_swivel_rate(g, 1, s.caster_angle[1], v, w),
+            swivel_rate_sc(g, 0, t.sin[0], t.cos[0], v, w),
+            swivel_rate_sc(g, 1, t.sin[1], t.cos[1], v, w),
         ],
         pose_rate: [v * cp, v * sp, w],
     }
+}
+
+/// State at `s + h·d` and its angles.
+fn stage<P: Plant>(s: &ChairState, a0: &Angles, d: &Deriv, h: f64) -> (ChairState, Angles) {
+    let n = advance(s, d, h);
+    let delta = [
+        h * d.caster_rate[0],
+        h * d.caster_rate[1],
+        h * d.pose_rate[2],
+    ];
+    let a = a0.moved(&n, delta);
+    (n, a)
 }
 
 fn advance(s: &ChairState, d: &Deriv, h: f64) -> ChairState {
@@ -97,45 +182,75 @@ fn advance(s: &ChairState, d: &Deriv, h: f64) -> ChairState {
     n
 }
 
-/// One RK4 step of length `h` with frozen friction directions. A stuck element keeps
-/// its (zero) speed: its acceleration is zero by construction of `wheel_accel`.
-fn rk4<P: Plant>(p: &P, s: &ChairState, torque: [f64; 2], slip: [Slip; 2], h: f64) -> ChairState {
-    let k1 = deriv(p, s, torque, slip);
-    let k2 = deriv(p, &advance(s, &k1, 0.5 * h), torque, slip);
-    let k3 = deriv(p, &advance(s, &k2, 0.5 * h), torque, slip);
-    let k4 = deriv(p, &advance(s, &k3, h), torque, slip);
+/// One RK4 step of length `h` with frozen friction directions, from `s` whose angles
+/// are `a0`; returns the new state and its angles. A stuck element keeps its (zero)
+/// speed: its acceleration is zero by construction of `wheel_accel`.
+fn rk4<P: Plant>(
+    p: &P,
+    s: &ChairState,
+    a0: &Angles,
+    torque: [f64; 2],
+    slip: [Slip; 2],
+    h: f64,
+) -> (ChairState, Angles) {
+    let k1 = deriv(p, s, a0, torque, slip);
+    let (s2, a2) = stage::<P>(s, a0, &k1, 0.5 * h);
+    let k2 = deriv(p, &s2, &a2, torque, slip);
+    let (s3, a3) = stage::<P>(s, a0, &k2, 0.5 * h);
+    let k3 = deriv(p, &s3, &a3, torque, slip);
+    let (s4, a4) = stage::<P>(s, a0, &k3, h);
+    let k4 = deriv(p, &s4, &a4, torque, slip);
+    let combine = |a: f64, b: f64, c: f64, d: f64| (h / 6.0) * (a + 2.0 * b + 2.0 * c + d);
     let mut n = *s;
-    let c = h / 6.0;
+    let mut turn = [0.0; 3];
     for i in 0..2 {
-        n.wheel_speed[i] += c
-            * (k1.wheel_accel[i]
-                + 2.0 * k2.wheel_accel[i]
-                + 2.0 * k3.wheel_accel[i]
-                + k4.wheel_accel[i]);
-        n.wheel_angle[i] += c
-            * (k1.wheel_speed[i]
-                + 2.0 * k2.wheel_speed[i]
-                + 2.0 * k3.wheel_speed[i]
-                + k4.wheel_speed[i]);
-        n.caster_angle[i] += c
-            * (k1.caster_rate[i]
-                + 2.0 * k2.caster_rate[i]
-                + 2.0 * k3.caster_rate[i]
-                + k4.caster_rate[i]);
+        n.wheel_speed[i] += combine(
+            k1.wheel_accel[i],
+            k2.wheel_accel[i],
+            k3.wheel_accel[i],
+            k4.wheel_accel[i],
+        );
+        n.wheel_angle[i] += combine(
+            k1.wheel_speed[i],
+            k2.wheel_speed[i],
+            k3.wheel_speed[i],
+            k4.wheel_speed[i],
+        );
+        turn[i] = combine(
+            k1.caster_rate[i],
+            k2.caster_rate[i],
+            k3.caster_rate[i],
+            k4.caster_rate[i],
+        );
+        n.caster_angle[i] += turn[i];
     }
-    n.pose.x_m +=
-        c * (k1.pose_rate[0] + 2.0 * k2.pose_rate[0] + 2.0 * k3.pose_rate[0] + k4.pose_rate[0]);
-    n.pose.y_m +=
-        c * (k1.pose_rate[1] + 2.0 * k2.pose_rate[1] + 2.0 * k3.pose_rate[1] + k4.pose_rate[1]);
-    n.pose.phi_rad +=
-        c * (k1.pose_rate[2] + 2.0 * k2.pose_rate[2] + 2.0 * k3.pose_rate[2] + k4.pose_rate[2]);
-    n
+    n.pose.x_m += combine(
+        k1.pose_rate[0],
+        k2.pose_rate[0],
+        k3.pose_rate[0],
+        k4.pose_rate[0],
+    );
+    n.pose.y_m += combine(
+        k1.pose_rate[1],
+        k2.pose_rate[1],
+        k3.pose_rate[1],
+        k4.pose_rate[1],
+    );
+    turn[2] = combine(
+        k1.pose_rate[2],
+        k2.pose_rate[2],
+        k3.pose_rate[2],
+        k4.pose_rate[2],
+    );
+    n.pose.phi_rad += turn[2];
+    let a = a0.moved(&n, turn);
+    (n, a)
 }
 
 /// Smallest signed margin s·u over the sliding elements: negative once an element's
 /// rolling speed has passed through zero against its frozen direction.
-fn margin<P: Plant>(p: &P, s: &ChairState, slip: [Slip; 2]) -> f64 {
-    let u = p.rolling_speeds(s);
+fn margin<P: Plant>(p: &P, s: &ChairState, a: &Angles, slip: [Slip; 2]) -> f64 {
+    let u = p.rolling_speeds(s, &a.casters);
     let mut m = f64::INFINITY;
     for i in 0..2 {
         match slip[i] {
@@ -155,45 +270,90 @@ fn margin<P: Plant>(p: &P, s: &ChairState, slip: [Slip; 2]) -> f64 {
 /// rest of a step beyond that is integrated with the last directions (bounded work
 /// for the real-time loop).
 const MAX_EVENTS_PER_STEP: usize = 4;
-/// Root-finding iterations per event (Illinois; converges in 1–3 when the
-/// acceleration is nearly constant over the step, as it is at these rates).
-const MAX_ROOT_ITERS: usize = 24;
+/// Root-finding iterations per event (Illinois with a bisection guard; typically
+/// 2–5 when the acceleration is nearly constant over the step, as it is at 1–2 kHz).
+const MAX_ROOT_ITERS: usize = 48;
+/// The stage angles are carried by rotation; every this many steps they are
+/// recomputed from the angles themselves so rounding cannot accumulate.
+const EXACT_TRIG_EVERY: u32 = 64;
+
+/// The integrator's per-model cache: the current state's angles.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TrigCache {
+    angles: Angles,
+    steps: u32,
+}
+
+impl TrigCache {
+    pub(crate) fn of(s: &ChairState) -> Self {
+        TrigCache {
+            angles: Angles::of(s),
+            steps: 0,
+        }
+    }
+}
 
 /// Advances `s` by `dt` under constant propulsive moments `torque` = `[right, left]`.
-pub(crate) fn step<P: Plant>(p: &P, s: &mut ChairState, torque: [f64; 2], dt: f64) {
+pub(crate) fn step<P: Plant>(
+    p: &P,
+    s: &mut ChairState,
+    cache: &mut TrigCache,
+    torque: [f64; 2],
+    dt: f64,
+) {
+    cache.steps += 1;
+    if cache.steps >= EXACT_TRIG_EVERY {
+        *cache = TrigCache::of(s);
+    }
+    let mut a = cache.angles;
     let mut remaining = dt;
     let mut events = 0;
     while remaining > 0.0 {
-        let slip = p.resolve(s, torque);
+        let slip = p.resolve(s, &a.casters, torque);
         if slip == [Slip::Stuck, Slip::Stuck] {
             // At rest and held by static friction: exactly nothing moves.
-            return;
+            break;
         }
-        let next = rk4(p, s, torque, slip, remaining);
-        if events < MAX_EVENTS_PER_STEP && margin(p, &next, slip) < 0.0 {
+        let (next, next_a) = rk4(p, s, &a, torque, slip, remaining);
+        if events < MAX_EVENTS_PER_STEP && margin(p, &next, &next_a, slip) < 0.0 {
             // A friction direction flips inside this step: find where.
-            let h = crossing(p, s, torque, slip, remaining);
-            *s = rk4(p, s, torque, slip, h);
+            let h = crossing(p, s, &a, torque, slip, remaining);
+            let (at, at_a) = rk4(p, s, &a, torque, slip, h);
+            *s = at;
+            a = at_a;
             p.settle(s);
             remaining -= h;
             events += 1;
             continue;
         }
         *s = next;
+        a = next_a;
         break;
     }
     s.caster_angle[0] = wrap_angle(s.caster_angle[0]);
     s.caster_angle[1] = wrap_angle(s.caster_angle[1]);
+    cache.angles = a;
 }
 
 /// Time in (0, h] at which the margin reaches zero (taking the upper bracket, so the
 /// returned point is at or just past the crossing).
-fn crossing<P: Plant>(p: &P, s: &ChairState, torque: [f64; 2], slip: [Slip; 2], h: f64) -> f64 {
+fn crossing<P: Plant>(
+    p: &P,
+    s: &ChairState,
+    a: &Angles,
+    torque: [f64; 2],
+    slip: [Slip; 2],
+    h: f64,
+) -> f64 {
+    let at = |t: f64| {
+        let (n, na) = rk4(p, s, a, torque, slip, t);
+        margin(p, &n, &na, slip)
+    };
     let mut lo = 0.0;
-    let mut f_lo = margin(p, s, slip);
+    let mut f_lo = margin(p, s, a, slip);
     let mut hi = h;
-    let mut f_hi = margin(p, &rk4(p, s, torque, slip, h), slip);
-    if !(f_lo > 0.0) || !f_lo.is_finite() || !f_hi.is_finite() {
+    let mut f_hi = at(h);
+    if f_lo.is_nan() || f_lo <= 0.0 || !f_lo.is_finite() || !f_hi.is_finite() {
         return h;
     }
     let mut side = 0i8;
@@ -202,8 +362,8 @@ fn crossing<P: Plant>(p: &P, s: &ChairState, torque: [f64; 2], slip: [Slip; 2], 
         if !(t > lo && t < hi) {
             t = 0.5 * (lo + hi);
         }
-        let f = margin(p, &rk4(p, s, torque, slip, t), slip);
-        if f < 0.0 {
+        let f = at(t);
+        if f <= 0.0 {
             hi = t;
             f_hi = f;
             if side == -1 {
@@ -218,7 +378,7 @@ fn crossing<P: Plant>(p: &P, s: &ChairState, torque: [f64; 2], slip: [Slip; 2], 
             }
             side = 1;
         }
-        if hi - lo <= 1e-12 * h || f == 0.0 {
+        if hi - lo <= 1e-13 * h || f == 0.0 {
             break;
         }
     }

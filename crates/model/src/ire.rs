@@ -2,6 +2,7 @@
 //! rolling-resistance moment rR·Froll/2.
 
 use crate::engine::{Plant, Slip};
+use crate::kinematics::CasterTrig;
 use crate::params::{ChairDynamics, ChairGeometry};
 use crate::state::ChairState;
 
@@ -35,10 +36,10 @@ impl Plant for Ire {
     fn set_dynamics(&mut self, d: ChairDynamics) {
         self.dynamics = d;
     }
-    fn rolling_speeds(&self, s: &ChairState) -> [f64; 2] {
+    fn rolling_speeds(&self, s: &ChairState, _trig: &CasterTrig) -> [f64; 2] {
         s.wheel_speed
     }
-    fn resolve(&self, s: &ChairState, torque: [f64; 2]) -> [Slip; 2] {
+    fn resolve(&self, s: &ChairState, _trig: &CasterTrig, torque: [f64; 2]) -> [Slip; 2] {
         let mf = self.friction_moment();
         let mut out = [Slip::Free; 2];
         for i in 0..2 {
@@ -53,7 +54,13 @@ impl Plant for Ire {
         }
         out
     }
-    fn wheel_accel(&self, _s: &ChairState, torque: [f64; 2], slip: [Slip; 2]) -> [f64; 2] {
+    fn wheel_accel(
+        &self,
+        _s: &ChairState,
+        _trig: &CasterTrig,
+        torque: [f64; 2],
+        slip: [Slip; 2],
+    ) -> [f64; 2] {
         let mf = self.friction_moment();
         let iz = self.wheel_inertia();
         let mut a = [0.0; 2];

@@ -30,11 +30,38 @@ pub fn caster_pivot_y(geom: &ChairGeometry, side: usize) -> f64 {
     }
 }
 
+/// Sines and cosines of both caster angles, computed once per model evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct CasterTrig {
+    /// sin αᵢ, `[right, left]`.
+    pub sin: [f64; 2],
+    /// cos αᵢ.
+    pub cos: [f64; 2],
+}
+
+impl CasterTrig {
+    /// Of the caster angles `[right, left]`.
+    #[inline]
+    pub fn of(alpha: [f64; 2]) -> Self {
+        let (s0, c0) = libm::sincos(alpha[0]);
+        let (s1, c1) = libm::sincos(alpha[1]);
+        CasterTrig {
+            sin: [s0, s1],
+            cos: [c0, c1],
+        }
+    }
+}
+
 /// Jacobian of caster `side`'s rolling speed with respect to (v, ω) at caster angle
 /// `alpha`: the pivot velocity (v − ω yᵢ, ω dL) projected on the caster heading.
 #[inline]
 pub fn caster_rolling_jacobian(geom: &ChairGeometry, side: usize, alpha: f64) -> [f64; 2] {
     let (s, c) = libm::sincos(alpha);
+    rolling_jacobian_sc(geom, side, s, c)
+}
+
+#[inline]
+pub(crate) fn rolling_jacobian_sc(geom: &ChairGeometry, side: usize, s: f64, c: f64) -> [f64; 2] {
     [c, geom.caster_base() * s - caster_pivot_y(geom, side) * c]
 }
 
@@ -62,6 +89,18 @@ pub fn caster_swivel_rate(
     omega: f64,
 ) -> f64 {
     let (s, c) = libm::sincos(alpha);
+    swivel_rate_sc(geom, side, s, c, v, omega)
+}
+
+#[inline]
+pub(crate) fn swivel_rate_sc(
+    geom: &ChairGeometry,
+    side: usize,
+    s: f64,
+    c: f64,
+    v: f64,
+    omega: f64,
+) -> f64 {
     let dc = geom.caster_trail();
     // Pivot velocity in body frame is (v − ω yᵢ, ω dL); the contact trails by dC.
     let y = caster_pivot_y(geom, side);

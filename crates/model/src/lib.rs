@@ -8,6 +8,9 @@
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+// Loops over the side index i (0 = right, 1 = left) index several per-side arrays
+// at once, as the paper's equations do.
+#![allow(clippy::needless_range_loop)]
 
 mod engine;
 mod ire;
@@ -66,6 +69,7 @@ pub trait ChairModel {
 pub struct Model<P> {
     plant: P,
     state: ChairState,
+    trig: engine::TrigCache,
 }
 
 /// The IRE model, eq. (1)–(5).
@@ -79,6 +83,7 @@ impl Model<Ire> {
         Model {
             plant: Ire { geom, dynamics },
             state: ChairState::REST,
+            trig: engine::TrigCache::of(&ChairState::REST),
         }
     }
 }
@@ -89,6 +94,7 @@ impl Model<Wsc> {
         Model {
             plant: Wsc { geom, dynamics },
             state: ChairState::REST,
+            trig: engine::TrigCache::of(&ChairState::REST),
         }
     }
 }
@@ -96,12 +102,13 @@ impl Model<Wsc> {
 #[allow(private_bounds)]
 impl<P: Plant> ChairModel for Model<P> {
     fn step(&mut self, torque_right_nm: f64, torque_left_nm: f64, dt_s: f64) {
-        if !(dt_s > 0.0) || !dt_s.is_finite() {
+        if dt_s.is_nan() || dt_s <= 0.0 || !dt_s.is_finite() {
             return;
         }
         engine::step(
             &self.plant,
             &mut self.state,
+            &mut self.trig,
             [torque_right_nm, torque_left_nm],
             dt_s,
         );
@@ -111,6 +118,7 @@ impl<P: Plant> ChairModel for Model<P> {
     }
     fn set_state(&mut self, state: ChairState) {
         self.state = state;
+        self.trig = engine::TrigCache::of(&state);
     }
     fn set_dynamics(&mut self, dynamics: ChairDynamics) {
         self.plant.set_dynamics(dynamics);

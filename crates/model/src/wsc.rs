@@ -2,7 +2,9 @@
 //! yaw inertia; the rolling resistance acts at the two freely swivelling casters.
 
 use crate::engine::{Plant, Slip};
-use crate::kinematics::{body_speeds, caster_rolling_jacobian, caster_swivel_rate};
+use crate::kinematics::{
+    body_speeds, caster_pivot_y, rolling_jacobian_sc, swivel_rate_sc, CasterTrig,
+};
 use crate::params::{ChairDynamics, ChairGeometry};
 use crate::state::ChairState;
 
@@ -19,7 +21,7 @@ pub struct Wsc {
 const ROLLING_EPS_M_S: f64 = 1e-9;
 /// The chair is snapped to rest when its contact speeds are this small (m/s) after an
 /// event: ends a turning coast-down cleanly instead of flipping directions forever.
-const REST_SNAP_M_S: f64 = 1e-7;
+const REST_SNAP_M_S: f64 = 1e-6;
 
 impl Wsc {
     /// Generalised propulsive force (Fx in N, yaw moment in N·m) from the two moments.
@@ -34,11 +36,11 @@ impl Wsc {
     /// Body accelerations (ẍ, φ̈) for applied generalised force `q` and caster
     /// friction forces `f` (N, along each caster heading, positive opposing forward
     /// rolling): eq. (11) and (12).
-    fn body_accel(&self, s: &ChairState, q: [f64; 2], f: [f64; 2]) -> [f64; 2] {
+    fn body_accel(&self, t: &CasterTrig, q: [f64; 2], f: [f64; 2]) -> [f64; 2] {
         let mut fx = q[0];
         let mut tz = q[1];
         for i in 0..2 {
-            let j = caster_rolling_jacobian(&self.geom, i, s.caster_angle[i]);
+            let j = rolling_jacobian_sc(&self.geom, i, t.sin[i], t.cos[i]);
             fx -= f[i] * j[0];
             tz -= f[i] * j[1];
         }
@@ -46,24 +48,23 @@ impl Wsc {
     }
 
     /// Rate of change of caster `i`'s rolling speed under body acceleration `a`.
-    fn rolling_accel(&self, s: &ChairState, i: usize, a: [f64; 2]) -> f64 {
+    fn rolling_accel(&self, s: &ChairState, t: &CasterTrig, i: usize, a: [f64; 2]) -> f64 {
         let g = &self.geom;
         let (v, w) = body_speeds(g, s.wheel_speed);
-        let al = s.caster_angle[i];
-        let j = caster_rolling_jacobian(g, i, al);
-        let (sn, cs) = libm::sincos(al);
+        let (sn, cs) = (t.sin[i], t.cos[i]);
+        let j = rolling_jacobian_sc(g, i, sn, cs);
         // d/dα of the Jacobian, times α̇ (the heading turns under the pivot).
-        let y = crate::kinematics::caster_pivot_y(g, i);
+        let y = caster_pivot_y(g, i);
         let dj = [-sn, g.caster_base() * cs + y * sn];
-        let ad = caster_swivel_rate(g, i, al, v, w);
+        let ad = swivel_rate_sc(g, i, sn, cs, v, w);
         j[0] * a[0] + j[1] * a[1] + ad * (dj[0] * v + dj[1] * w)
     }
 
     /// Static friction check at rest: the caster forces f (|fᵢ| ≤ Froll/2) that would
     /// balance the applied force exactly, if they exist.
-    fn holds_at_rest(&self, s: &ChairState, q: [f64; 2]) -> bool {
-        let j0 = caster_rolling_jacobian(&self.geom, 0, s.caster_angle[0]);
-        let j1 = caster_rolling_jacobian(&self.geom, 1, s.caster_angle[1]);
+    fn holds_at_rest(&self, t: &CasterTrig, q: [f64; 2]) -> bool {
+        let j0 = rolling_jacobian_sc(&self.geom, 0, t.sin[0], t.cos[0]);
+        let j1 = rolling_jacobian_sc(&self.geom, 1, t.sin[1], t.cos[1]);
         let fmax = 0.5 * self.dynamics.rolling_resistance();
         // Solve f0·j0 + f1·j1 = q.
         let det = j0[0] * j1[1] - j1[0] * j0[1];
@@ -97,19 +98,18 @@ impl Plant for Wsc {
     fn set_dynamics(&mut self, d: ChairDynamics) {
         self.dynamics = d;
     }
-    fn rolling_speeds(&self, s: &ChairState) -> [f64; 2] {
+    fn rolling_speeds(&self, s: &ChairState, t: &CasterTrig) -> [f64; 2] {
         let (v, w) = body_speeds(&self.geom, s.wheel_speed);
-        [
-            crate::kinematics::caster_rolling_speed(&self.geom, 0, s.caster_angle[0], v, w),
-            crate::kinematics::caster_rolling_speed(&self.geom, 1, s.caster_angle[1], v, w),
-        ]
+        let j0 = rolling_jacobian_sc(&self.geom, 0, t.sin[0], t.cos[0]);
+        let j1 = rolling_jacobian_sc(&self.geom, 1, t.sin[1], t.cos[1]);
+        [j0[0] * v + j0[1] * w, j1[0] * v + j1[1] * w]
     }
 
-    fn resolve(&self, s: &ChairState, torque: [f64; 2]) -> [Slip; 2] {
+    fn resolve(&self, s: &ChairState, t: &CasterTrig, torque: [f64; 2]) -> [Slip; 2] {
         let q = self.applied(torque);
         let fmax = 0.5 * self.dynamics.rolling_resistance();
         if s.wheel_speed == [0.0, 0.0] {
-            if self.holds_at_rest(s, q) {
+            if self.holds_at_rest(t, q) {
                 return [Slip::Stuck, Slip::Stuck];
             }
             // Breakaway (Karnopp): pick the kinetic friction directions consistent
@@ -117,49 +117,83 @@ impl Plant for Wsc {
             for &d0 in &[Slip::Forward, Slip::Backward] {
                 for &d1 in &[Slip::Forward, Slip::Backward] {
                     let f = [fmax * d0.sign(), fmax * d1.sign()];
-                    let a = self.body_accel(s, q, f);
-                    if Slip::of(self.rolling_accel(s, 0, a)) == d0
-                        && Slip::of(self.rolling_accel(s, 1, a)) == d1
+                    let a = self.body_accel(t, q, f);
+                    if Slip::of(self.rolling_accel(s, t, 0, a)) == d0
+                        && Slip::of(self.rolling_accel(s, t, 1, a)) == d1
                     {
                         return [d0, d1];
                     }
                 }
             }
             // No consistent pair: follow the frictionless tendency.
-            let a = self.body_accel(s, q, [0.0, 0.0]);
+            let a = self.body_accel(t, q, [0.0, 0.0]);
             return [
-                Slip::of(self.rolling_accel(s, 0, a)),
-                Slip::of(self.rolling_accel(s, 1, a)),
+                Slip::of(self.rolling_accel(s, t, 0, a)),
+                Slip::of(self.rolling_accel(s, t, 1, a)),
             ];
         }
-        let u = self.rolling_speeds(s);
+        let u = self.rolling_speeds(s, t);
         let mut slip = [Slip::of(u[0]), Slip::of(u[1])];
+        let rolling = [u[0].abs() > ROLLING_EPS_M_S, u[1].abs() > ROLLING_EPS_M_S];
+        if rolling == [false, false] {
+            // Both casters still although the wheels turn: only possible in a
+            // degenerate caster pose; let the applied moments decide, no friction.
+            return [Slip::Free, Slip::Free];
+        }
         for i in 0..2 {
-            if u[i].abs() <= ROLLING_EPS_M_S {
-                // A caster passing through zero rolling speed while the chair moves:
-                // it goes the way the rest of the system pushes it.
-                let k = 1 - i;
-                let mut f = [0.0; 2];
-                if u[k].abs() > ROLLING_EPS_M_S {
-                    f[k] = fmax * Slip::of(u[k]).sign();
-                }
-                let a = self.body_accel(s, q, f);
-                slip[i] = Slip::of(self.rolling_accel(s, i, a));
+            if rolling[i] {
+                continue;
             }
+            // Caster i passes through zero rolling speed while the chair moves
+            // (Karnopp per caster): it slides the way the rest of the system pushes it
+            // if kinetic friction cannot stop that, else static friction holds it.
+            let k = 1 - i;
+            let mut f = [0.0; 2];
+            f[k] = fmax * slip[k].sign();
+            f[i] = fmax;
+            let fwd = self.rolling_accel(s, t, i, self.body_accel(t, q, f));
+            f[i] = -fmax;
+            let back = self.rolling_accel(s, t, i, self.body_accel(t, q, f));
+            slip[i] = if fwd > 0.0 {
+                Slip::Forward
+            } else if back < 0.0 {
+                Slip::Backward
+            } else {
+                Slip::Stuck
+            };
         }
         slip
     }
 
-    fn wheel_accel(&self, s: &ChairState, torque: [f64; 2], slip: [Slip; 2]) -> [f64; 2] {
+    fn wheel_accel(
+        &self,
+        s: &ChairState,
+        t: &CasterTrig,
+        torque: [f64; 2],
+        slip: [Slip; 2],
+    ) -> [f64; 2] {
         if slip == [Slip::Stuck, Slip::Stuck] {
             return [0.0, 0.0];
         }
         let fmax = 0.5 * self.dynamics.rolling_resistance();
-        let a = self.body_accel(
-            s,
-            self.applied(torque),
-            [fmax * slip[0].sign(), fmax * slip[1].sign()],
-        );
+        let q = self.applied(torque);
+        let mut f = [fmax * slip[0].sign(), fmax * slip[1].sign()];
+        for i in 0..2 {
+            if slip[i] == Slip::Stuck {
+                // Static friction holds this caster's rolling speed at zero: the force
+                // that keeps its rate of change zero (affine in fᵢ), within ±Froll/2.
+                f[i] = 0.0;
+                let free = self.rolling_accel(s, t, i, self.body_accel(t, q, f));
+                f[i] = 1.0;
+                let gain = self.rolling_accel(s, t, i, self.body_accel(t, q, f)) - free;
+                f[i] = if gain != 0.0 {
+                    (-free / gain).clamp(-fmax, fmax)
+                } else {
+                    0.0
+                };
+            }
+        }
+        let a = self.body_accel(t, q, f);
         // Eq. (13).
         let r = self.geom.rear_wheel_radius();
         let turn = a[1] * self.geom.rear_track() / (2.0 * r);
