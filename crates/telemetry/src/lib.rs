@@ -1,1 +1,589 @@
-//! ergo-telemetry (work in progress).
+//! `ergo-telemetry`: the payload types ergod exchanges over iceoryx2.
+//!
+//! * [`TelemetrySample`]: one per control cycle on [`TELEMETRY_SERVICE`].
+//! * [`ControlRequest`] / [`ControlResponse`]: operator commands on [`CONTROL_SERVICE`].
+//! * Codes: [`LoopState`], [`fault`] bits, [`CommandKind`], [`CommandResult`].
+//!
+//! Every payload is `#[repr(C)]`, plain data (u64/f64/u32 and arrays of them), without
+//! padding (checked at compile time below), so a Python `ctypes.Structure` or a C struct
+//! with the same field order mirrors it exactly. Bump [`VERSION`] on any layout change;
+//! every payload carries it in its first field.
+//!
+//! With the `iceoryx2` feature (off by default; enable it where the types cross iceoryx2) the types derive iceoryx2's `ZeroCopySend` with
+//! the type names [`TELEMETRY_TYPE_NAME`], [`CONTROL_REQUEST_TYPE_NAME`] and
+//! [`CONTROL_RESPONSE_TYPE_NAME`] (what a Python subscriber must declare).
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+#[cfg(feature = "iceoryx2")]
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Layout version of every payload in this crate (first field of each).
+pub const VERSION: u32 = 1;
+
+/// iceoryx2 service carrying one [`TelemetrySample`] per cycle.
+pub const TELEMETRY_SERVICE: &str = "ergod/telemetry";
+/// iceoryx2 request-response service carrying [`ControlRequest`] → [`ControlResponse`].
+pub const CONTROL_SERVICE: &str = "ergod/control";
+/// iceoryx2 type name of [`TelemetrySample`].
+pub const TELEMETRY_TYPE_NAME: &str = "ErgodTelemetry";
+/// iceoryx2 type name of [`ControlRequest`].
+pub const CONTROL_REQUEST_TYPE_NAME: &str = "ErgodControlRequest";
+/// iceoryx2 type name of [`ControlResponse`].
+pub const CONTROL_RESPONSE_TYPE_NAME: &str = "ErgodControlResponse";
+
+/// States of the loop's safety state machine (the `state` field of the payloads).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum LoopState {
+    /// Configuring the drives (watchdog, quick-stop deceleration, velocity limit).
+    Init = 0,
+    /// Drives configured; waiting for both rollers' status, then the zero-moment
+    /// calibration at rest.
+    WaitingForRollers = 1,
+    /// Rollers held at zero, model at rest, moment offsets captured; accepts Start and
+    /// new dynamics.
+    Ready = 2,
+    /// The model drives the rollers.
+    Running = 3,
+    /// Ramping the command to zero at the configured deceleration (operator stop, or a
+    /// fault on the way to [`LoopState::Fault`]).
+    SafeStop = 4,
+    /// A fault is latched; rollers at zero; leaving needs an explicit reset.
+    Fault = 5,
+}
+
+impl LoopState {
+    /// All states in code order.
+    pub const ALL: [LoopState; 6] = [
+        LoopState::Init,
+        LoopState::WaitingForRollers,
+        LoopState::Ready,
+        LoopState::Running,
+        LoopState::SafeStop,
+        LoopState::Fault,
+    ];
+    /// The wire code.
+    pub const fn code(self) -> u32 {
+        self as u32
+    }
+    /// State from a wire code.
+    pub const fn from_code(code: u32) -> Option<LoopState> {
+        if (code as usize) < Self::ALL.len() {
+            Some(Self::ALL[code as usize])
+        } else {
+            None
+        }
+    }
+    /// Short name for humans (`ergo top`, logs).
+    pub const fn name(self) -> &'static str {
+        match self {
+            LoopState::Init => "init",
+            LoopState::WaitingForRollers => "waiting-for-rollers",
+            LoopState::Ready => "ready",
+            LoopState::Running => "running",
+            LoopState::SafeStop => "safe-stop",
+            LoopState::Fault => "fault",
+        }
+    }
+}
+
+/// Fault bits of `fault_flags` (u64 bitmask) and indices of `fault_counters`.
+///
+/// Bit `n` of the mask is fault index `n`; `fault_counters[n]` counts how often that
+/// fault was detected since start. Detection rules, times and reactions: `docs/safety.md`.
+pub mod fault {
+    /// No valid status frame from a roller within the status timeout (default 20 ms).
+    pub const STATUS_STALE: u64 = 1 << 0;
+    /// Too many undecodable frames (CRC, length, range) within the error window.
+    pub const DECODE_ERRORS: u64 = 1 << 1;
+    /// Too many alive-counter errors (repeated, reordered, jumped) within the window.
+    pub const COUNTER_ERRORS: u64 = 1 << 2;
+    /// The CAN controller went bus-off.
+    pub const BUS_OFF: u64 = 1 << 3;
+    /// The CAN controller is error-passive.
+    pub const ERROR_PASSIVE: u64 = 1 << 4;
+    /// A drive reported a fault (status state, fault report).
+    pub const DRIVE_FAULT: u64 = 1 << 5;
+    /// Measured or model wheel speed above the maximum wheel speed.
+    pub const OVERSPEED: u64 = 1 << 6;
+    /// The model state became non-finite.
+    pub const MODEL_NON_FINITE: u64 = 1 << 7;
+    /// Too many missed deadlines within the deadline window.
+    pub const DEADLINE_MISSES: u64 = 1 << 8;
+    /// A measured moment at or beyond the sensor's saturation limit.
+    pub const MOMENT_SATURATION: u64 = 1 << 9;
+    /// Implausible status: encoder step larger than max speed · elapsed time.
+    pub const ENCODER_IMPLAUSIBLE: u64 = 1 << 10;
+    /// Sending to the bus kept failing (TX queue full / socket error) past the limit.
+    pub const TX_FAILURE: u64 = 1 << 11;
+    /// Zero-moment calibration offset larger than the allowed maximum (sensor fault or
+    /// someone holding the handrims).
+    pub const CALIBRATION: u64 = 1 << 12;
+
+    /// Number of defined fault bits (`fault_counters` has room for 16).
+    pub const COUNT: usize = 13;
+    /// Mask of all defined bits.
+    pub const DEFINED: u64 = (1 << COUNT) - 1;
+
+    /// Short names, by bit index.
+    pub const NAMES: [&str; COUNT] = [
+        "status-stale",
+        "decode-errors",
+        "counter-errors",
+        "bus-off",
+        "error-passive",
+        "drive-fault",
+        "overspeed",
+        "model-non-finite",
+        "deadline-misses",
+        "moment-saturation",
+        "encoder-implausible",
+        "tx-failure",
+        "calibration",
+    ];
+
+    /// Name of the fault at bit index `bit` ("unknown" above [`COUNT`]).
+    pub const fn name(bit: u32) -> &'static str {
+        if (bit as usize) < COUNT {
+            NAMES[bit as usize]
+        } else {
+            "unknown"
+        }
+    }
+}
+
+/// Size of `fault_counters`.
+pub const FAULT_COUNTER_SLOTS: usize = 16;
+
+/// One control cycle, as published on [`TELEMETRY_SERVICE`]. Index 0 = RIGHT, 1 = LEFT.
+///
+/// Layout (bytes, no padding, 8-byte aligned, 376 bytes total; checked at compile time):
+/// `version u32 @0, state u32 @4, cycle @8, time_ns @16, fault_flags @24,
+/// moment_nm @32, moment_offset_nm @48, wheel_angle_rad @64, wheel_speed_rad_s @80,
+/// model_wheel_speed_rad_s @96, model_wheel_angle_rad @112, caster_angle_rad @128,
+/// pose_x_m @144, pose_y_m @152, pose_phi_rad @160, command_rad_s @168,
+/// wake_latency_ns @184, compute_ns @192, missed_deadlines @200, rx_frames @208,
+/// rx_decode_errors @216, rx_counter_errors @224, rx_invalid @232, status_missing @240,
+/// tx_frames @248, tx_errors @256, bus_events @264, fault_count @272,
+/// last_command_seq @280, drive_state [u32;2] @288, last_command_result u32 @296,
+/// first_fault u32 @300, rate_hz u32 @304, model_kind u32 @308,
+/// fault_counters [u32;16] @312`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("ErgodTelemetry"))]
+#[repr(C)]
+pub struct TelemetrySample {
+    /// [`VERSION`].
+    pub version: u32,
+    /// [`LoopState`] code.
+    pub state: u32,
+    /// Cycle counter since the loop started (first cycle = 0).
+    pub cycle: u64,
+    /// The loop clock at the cycle's start, ns (CLOCK_MONOTONIC in ergod; simulated
+    /// time in tests).
+    pub time_ns: u64,
+    /// Latched faults, [`fault`] bits (cleared by a reset).
+    pub fault_flags: u64,
+    /// Measured moments minus the zero-moment offsets (what the model gets), N·m.
+    pub moment_nm: [f64; 2],
+    /// Zero-moment calibration offsets, N·m.
+    pub moment_offset_nm: [f64; 2],
+    /// Measured wheel angles (encoder, since the loop started), rad.
+    pub wheel_angle_rad: [f64; 2],
+    /// Measured wheel speeds (encoder difference over the frame interval), rad/s.
+    pub wheel_speed_rad_s: [f64; 2],
+    /// Model wheel speeds, rad/s.
+    pub model_wheel_speed_rad_s: [f64; 2],
+    /// Model wheel angles, rad.
+    pub model_wheel_angle_rad: [f64; 2],
+    /// Model caster angles, rad.
+    pub caster_angle_rad: [f64; 2],
+    /// Model pose x, m.
+    pub pose_x_m: f64,
+    /// Model pose y (to the left), m.
+    pub pose_y_m: f64,
+    /// Model yaw (counter-clockwise positive), rad.
+    pub pose_phi_rad: f64,
+    /// Roller velocity commands sent this cycle, rad/s (wheel-equivalent).
+    pub command_rad_s: [f64; 2],
+    /// How late the loop woke for this cycle, ns (0 in simulated time).
+    pub wake_latency_ns: u64,
+    /// Compute time of the previous cycle, ns (0 in simulated time).
+    pub compute_ns: u64,
+    /// Missed deadlines (skipped periods) since start.
+    pub missed_deadlines: u64,
+    /// Frames received since start.
+    pub rx_frames: u64,
+    /// Frames rejected by the decoder (CRC, length, range, unknown ID) since start.
+    pub rx_decode_errors: u64,
+    /// Status frames rejected by the alive-counter check since start.
+    pub rx_counter_errors: u64,
+    /// Status frames rejected by plausibility checks (encoder step) since start.
+    pub rx_invalid: u64,
+    /// Sum over both rollers of cycles that ended without a valid status frame.
+    pub status_missing: u64,
+    /// Frames sent since start.
+    pub tx_frames: u64,
+    /// Failed sends since start.
+    pub tx_errors: u64,
+    /// Bus error events (error frames, state changes) since start.
+    pub bus_events: u64,
+    /// Fault detections since start (all kinds).
+    pub fault_count: u64,
+    /// Sequence number of the last command the loop processed (0: none yet).
+    pub last_command_seq: u64,
+    /// Drive state codes reported in the status frames (ergo-can-codec `DriveState`),
+    /// `u32::MAX` until the first frame.
+    pub drive_state: [u32; 2],
+    /// [`CommandResult`] code of the last processed command.
+    pub last_command_result: u32,
+    /// Bit index + 1 of the first fault latched since the last reset (0: none).
+    pub first_fault: u32,
+    /// Loop rate, Hz.
+    pub rate_hz: u32,
+    /// Model kind: 0 = IRE, 1 = WSC.
+    pub model_kind: u32,
+    /// Detections per fault since start, by [`fault`] bit index.
+    pub fault_counters: [u32; FAULT_COUNTER_SLOTS],
+}
+
+impl TelemetrySample {
+    /// All zero, except `version` and `drive_state` (unknown).
+    pub const EMPTY: TelemetrySample = TelemetrySample {
+        version: VERSION,
+        state: 0,
+        cycle: 0,
+        time_ns: 0,
+        fault_flags: 0,
+        moment_nm: [0.0; 2],
+        moment_offset_nm: [0.0; 2],
+        wheel_angle_rad: [0.0; 2],
+        wheel_speed_rad_s: [0.0; 2],
+        model_wheel_speed_rad_s: [0.0; 2],
+        model_wheel_angle_rad: [0.0; 2],
+        caster_angle_rad: [0.0; 2],
+        pose_x_m: 0.0,
+        pose_y_m: 0.0,
+        pose_phi_rad: 0.0,
+        command_rad_s: [0.0; 2],
+        wake_latency_ns: 0,
+        compute_ns: 0,
+        missed_deadlines: 0,
+        rx_frames: 0,
+        rx_decode_errors: 0,
+        rx_counter_errors: 0,
+        rx_invalid: 0,
+        status_missing: 0,
+        tx_frames: 0,
+        tx_errors: 0,
+        bus_events: 0,
+        fault_count: 0,
+        last_command_seq: 0,
+        drive_state: [u32::MAX; 2],
+        last_command_result: 0,
+        first_fault: 0,
+        rate_hz: 0,
+        model_kind: 0,
+        fault_counters: [0; FAULT_COUNTER_SLOTS],
+    };
+
+    /// The state, if the code is known.
+    pub fn loop_state(&self) -> Option<LoopState> {
+        LoopState::from_code(self.state)
+    }
+
+    /// Bit-exact equality (f64 compared by bits, so NaN == NaN): what the determinism
+    /// tests use.
+    pub fn bit_eq(&self, other: &TelemetrySample) -> bool {
+        fn b2(a: [f64; 2], b: [f64; 2]) -> bool {
+            a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()
+        }
+        self.version == other.version
+            && self.state == other.state
+            && self.cycle == other.cycle
+            && self.time_ns == other.time_ns
+            && self.fault_flags == other.fault_flags
+            && b2(self.moment_nm, other.moment_nm)
+            && b2(self.moment_offset_nm, other.moment_offset_nm)
+            && b2(self.wheel_angle_rad, other.wheel_angle_rad)
+            && b2(self.wheel_speed_rad_s, other.wheel_speed_rad_s)
+            && b2(self.model_wheel_speed_rad_s, other.model_wheel_speed_rad_s)
+            && b2(self.model_wheel_angle_rad, other.model_wheel_angle_rad)
+            && b2(self.caster_angle_rad, other.caster_angle_rad)
+            && self.pose_x_m.to_bits() == other.pose_x_m.to_bits()
+            && self.pose_y_m.to_bits() == other.pose_y_m.to_bits()
+            && self.pose_phi_rad.to_bits() == other.pose_phi_rad.to_bits()
+            && b2(self.command_rad_s, other.command_rad_s)
+            && self.wake_latency_ns == other.wake_latency_ns
+            && self.compute_ns == other.compute_ns
+            && self.missed_deadlines == other.missed_deadlines
+            && self.rx_frames == other.rx_frames
+            && self.rx_decode_errors == other.rx_decode_errors
+            && self.rx_counter_errors == other.rx_counter_errors
+            && self.rx_invalid == other.rx_invalid
+            && self.status_missing == other.status_missing
+            && self.tx_frames == other.tx_frames
+            && self.tx_errors == other.tx_errors
+            && self.bus_events == other.bus_events
+            && self.fault_count == other.fault_count
+            && self.last_command_seq == other.last_command_seq
+            && self.drive_state == other.drive_state
+            && self.last_command_result == other.last_command_result
+            && self.first_fault == other.first_fault
+            && self.rate_hz == other.rate_hz
+            && self.model_kind == other.model_kind
+            && self.fault_counters == other.fault_counters
+    }
+}
+
+impl Default for TelemetrySample {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}
+
+/// Operator command kinds (the `kind` field of [`ControlRequest`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum CommandKind {
+    /// Ready → Running.
+    Start = 1,
+    /// Running → SafeStop → Ready.
+    Stop = 2,
+    /// Fault → WaitingForRollers (drive fault-reset edge, recalibration).
+    ResetFault = 3,
+    /// Read state, faults and cycle counter; changes nothing.
+    Status = 4,
+    /// New `[dynamics]` (mass, yaw inertia, rolling resistance); only in Ready.
+    SetDynamics = 5,
+}
+
+impl CommandKind {
+    /// The wire code.
+    pub const fn code(self) -> u32 {
+        self as u32
+    }
+    /// Kind from a wire code.
+    pub const fn from_code(code: u32) -> Option<CommandKind> {
+        match code {
+            1 => Some(CommandKind::Start),
+            2 => Some(CommandKind::Stop),
+            3 => Some(CommandKind::ResetFault),
+            4 => Some(CommandKind::Status),
+            5 => Some(CommandKind::SetDynamics),
+            _ => None,
+        }
+    }
+}
+
+/// Outcome of a command (`result` of [`ControlResponse`], `last_command_result` of
+/// [`TelemetrySample`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum CommandResult {
+    /// Nothing processed yet.
+    None = 0,
+    /// Applied.
+    Ok = 1,
+    /// Not allowed in the current state (e.g. SetDynamics outside Ready, Start while
+    /// not Ready, ResetFault without a latched fault).
+    WrongState = 2,
+    /// Parameters refused (non-finite, ≤ 0, or below the haptic stability limits
+    /// mass ≥ 18 kg, yaw inertia ≥ 1 kg·m²).
+    InvalidParameters = 3,
+    /// The loop's command queue was full; nothing happened.
+    QueueFull = 4,
+    /// Unknown command kind.
+    UnknownCommand = 5,
+    /// The request's `version` is not [`VERSION`].
+    VersionMismatch = 6,
+    /// The loop did not confirm the command in time (daemon side).
+    Timeout = 7,
+}
+
+impl CommandResult {
+    /// The wire code.
+    pub const fn code(self) -> u32 {
+        self as u32
+    }
+    /// Result from a wire code.
+    pub const fn from_code(code: u32) -> Option<CommandResult> {
+        match code {
+            0 => Some(CommandResult::None),
+            1 => Some(CommandResult::Ok),
+            2 => Some(CommandResult::WrongState),
+            3 => Some(CommandResult::InvalidParameters),
+            4 => Some(CommandResult::QueueFull),
+            5 => Some(CommandResult::UnknownCommand),
+            6 => Some(CommandResult::VersionMismatch),
+            7 => Some(CommandResult::Timeout),
+            _ => None,
+        }
+    }
+    /// Short name for humans.
+    pub const fn name(self) -> &'static str {
+        match self {
+            CommandResult::None => "none",
+            CommandResult::Ok => "ok",
+            CommandResult::WrongState => "refused in this state",
+            CommandResult::InvalidParameters => "invalid parameters",
+            CommandResult::QueueFull => "command queue full",
+            CommandResult::UnknownCommand => "unknown command",
+            CommandResult::VersionMismatch => "version mismatch",
+            CommandResult::Timeout => "no confirmation from the loop",
+        }
+    }
+}
+
+/// An operator command (`ergo ctl`) on [`CONTROL_SERVICE`].
+///
+/// Layout: `version u32 @0, kind u32 @4, seq u64 @8, mass_kg @16,
+/// yaw_inertia_kg_m2 @24, rolling_resistance_n @32`; 40 bytes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("ErgodControlRequest"))]
+#[repr(C)]
+pub struct ControlRequest {
+    /// [`VERSION`].
+    pub version: u32,
+    /// [`CommandKind`] code.
+    pub kind: u32,
+    /// Caller-chosen sequence number, echoed in the response (non-zero).
+    pub seq: u64,
+    /// SetDynamics: m, kg (ignored otherwise).
+    pub mass_kg: f64,
+    /// SetDynamics: I0y, kg·m².
+    pub yaw_inertia_kg_m2: f64,
+    /// SetDynamics: Froll, N.
+    pub rolling_resistance_n: f64,
+}
+
+impl ControlRequest {
+    /// A request without parameters.
+    pub const fn new(kind: CommandKind, seq: u64) -> Self {
+        ControlRequest {
+            version: VERSION,
+            kind: kind.code(),
+            seq,
+            mass_kg: 0.0,
+            yaw_inertia_kg_m2: 0.0,
+            rolling_resistance_n: 0.0,
+        }
+    }
+    /// A SetDynamics request.
+    pub const fn set_dynamics(
+        seq: u64,
+        mass_kg: f64,
+        yaw_inertia_kg_m2: f64,
+        rolling_resistance_n: f64,
+    ) -> Self {
+        ControlRequest {
+            version: VERSION,
+            kind: CommandKind::SetDynamics.code(),
+            seq,
+            mass_kg,
+            yaw_inertia_kg_m2,
+            rolling_resistance_n,
+        }
+    }
+}
+
+/// The daemon's answer to a [`ControlRequest`].
+///
+/// Layout: `version u32 @0, result u32 @4, seq u64 @8, cycle u64 @16,
+/// fault_flags u64 @24, state u32 @32, first_fault u32 @36`; 40 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("ErgodControlResponse"))]
+#[repr(C)]
+pub struct ControlResponse {
+    /// [`VERSION`].
+    pub version: u32,
+    /// [`CommandResult`] code.
+    pub result: u32,
+    /// The request's `seq`.
+    pub seq: u64,
+    /// Loop cycle counter when answered.
+    pub cycle: u64,
+    /// Latched [`fault`] bits.
+    pub fault_flags: u64,
+    /// [`LoopState`] code.
+    pub state: u32,
+    /// Bit index + 1 of the first latched fault (0: none).
+    pub first_fault: u32,
+}
+
+// Compile-time layout checks: a change here breaks the Python/C mirrors, so it must
+// come with a VERSION bump and updated docs.
+const _: () = {
+    use core::mem::{align_of, offset_of, size_of};
+    assert!(size_of::<TelemetrySample>() == 376);
+    assert!(align_of::<TelemetrySample>() == 8);
+    assert!(offset_of!(TelemetrySample, cycle) == 8);
+    assert!(offset_of!(TelemetrySample, moment_nm) == 32);
+    assert!(offset_of!(TelemetrySample, pose_x_m) == 144);
+    assert!(offset_of!(TelemetrySample, command_rad_s) == 168);
+    assert!(offset_of!(TelemetrySample, wake_latency_ns) == 184);
+    assert!(offset_of!(TelemetrySample, last_command_seq) == 280);
+    assert!(offset_of!(TelemetrySample, drive_state) == 288);
+    assert!(offset_of!(TelemetrySample, fault_counters) == 312);
+    assert!(size_of::<ControlRequest>() == 40);
+    assert!(offset_of!(ControlRequest, seq) == 8);
+    assert!(offset_of!(ControlRequest, rolling_resistance_n) == 32);
+    assert!(size_of::<ControlResponse>() == 40);
+    assert!(offset_of!(ControlResponse, state) == 32);
+    assert!(fault::COUNT <= FAULT_COUNTER_SLOTS);
+};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn state_codes_round_trip() {
+        for s in LoopState::ALL {
+            assert_eq!(LoopState::from_code(s.code()), Some(s));
+        }
+        assert_eq!(LoopState::from_code(6), None);
+    }
+
+    #[test]
+    fn command_codes_round_trip() {
+        for k in [
+            CommandKind::Start,
+            CommandKind::Stop,
+            CommandKind::ResetFault,
+            CommandKind::Status,
+            CommandKind::SetDynamics,
+        ] {
+            assert_eq!(CommandKind::from_code(k.code()), Some(k));
+        }
+        assert_eq!(CommandKind::from_code(0), None);
+        for c in 0..=7 {
+            assert_eq!(CommandResult::from_code(c).unwrap().code(), c);
+        }
+        assert_eq!(CommandResult::from_code(8), None);
+    }
+
+    #[test]
+    fn fault_names_cover_every_bit() {
+        assert_eq!(fault::DEFINED.count_ones() as usize, fault::COUNT);
+        assert_eq!(fault::name(0), "status-stale");
+        assert_eq!(fault::name(12), "calibration");
+        assert_eq!(fault::name(40), "unknown");
+        assert_eq!(fault::CALIBRATION, 1 << (fault::COUNT - 1));
+    }
+
+    #[test]
+    fn bit_eq_sees_nan_payload_bits() {
+        let mut a = TelemetrySample::EMPTY;
+        a.moment_nm[0] = f64::NAN;
+        let b = a;
+        assert!(a.bit_eq(&b));
+        assert_ne!(a, b); // PartialEq follows IEEE: NaN != NaN
+        let mut c = a;
+        c.fault_counters[3] = 1;
+        assert!(!a.bit_eq(&c));
+    }
+}

@@ -1,0 +1,57 @@
+//! Operator commands into the loop: a bounded lock-free SPSC queue (`rtrb`), filled by
+//! the daemon's control service, drained by the loop once per cycle.
+
+use ergo_model::ChairDynamics;
+use ergo_telemetry::CommandResult;
+
+/// A command for the loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LoopCommand {
+    /// Ready → Running.
+    Start,
+    /// Running → SafeStop → Ready (ramp to zero).
+    Stop,
+    /// Fault → WaitingForRollers: clears latched faults, fault-reset edge to the
+    /// drives, recalibration.
+    ResetFault,
+    /// New dynamics; accepted only in Ready.
+    SetDynamics(ChairDynamics),
+}
+
+/// A command with the caller's sequence number (echoed in telemetry and
+/// [`crate::LoopStatus`] with its [`CommandResult`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandMsg {
+    /// Caller-chosen, non-zero.
+    pub seq: u64,
+    /// The command.
+    pub cmd: LoopCommand,
+}
+
+/// The sending side, owned by the daemon (not the loop thread).
+#[derive(Debug)]
+pub struct CommandSender {
+    tx: rtrb::Producer<CommandMsg>,
+}
+
+/// The receiving side, given to [`crate::ControlLoop::new`].
+pub type CommandReceiver = rtrb::Consumer<CommandMsg>;
+
+impl CommandSender {
+    /// Queues a command; [`CommandResult::QueueFull`] if the loop is not draining.
+    pub fn send(&mut self, seq: u64, cmd: LoopCommand) -> Result<(), CommandResult> {
+        self.tx
+            .push(CommandMsg { seq, cmd })
+            .map_err(|_| CommandResult::QueueFull)
+    }
+    /// Whether the loop side was dropped.
+    pub fn is_abandoned(&self) -> bool {
+        self.tx.is_abandoned()
+    }
+}
+
+/// A command queue with room for `capacity` pending commands.
+pub fn command_queue(capacity: usize) -> (CommandSender, CommandReceiver) {
+    let (tx, rx) = rtrb::RingBuffer::new(capacity.max(1));
+    (CommandSender { tx }, rx)
+}
