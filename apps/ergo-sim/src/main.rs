@@ -1,1 +1,240 @@
-fn main() {}
+//! `ergo-sim`: the mock roller ergometer as a standalone process on a SocketCAN
+//! interface, paced in real time. What a lab uses to try the daemon without the rig:
+//!
+//! ```text
+//! ergo-sim --iface vcan0 --scenario fig3-path [--rate 2000] [--fd] [--fault SPEC]... [--duration S]
+//! ```
+//!
+//! Prints a status line (bus load, counters, drive states) to stderr every
+//! `--status-every` seconds and a `final` line with every counter on exit (SIGINT,
+//! SIGTERM or end of `--duration`). Bad arguments: one line on stderr, exit status 2.
+
+use clap::Parser;
+use ergo_can_codec::Side;
+use ergo_drivers::{SocketCanConfig, SocketCanTransport};
+use ergo_sim_hw::realtime::{self, PacingOptions, PacingStats};
+use ergo_sim_hw::{Ergometer, ErgometerConfig, FaultScript, Scenario};
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "ergo-sim",
+    version,
+    about = "Mock roller ergometer on a SocketCAN interface"
+)]
+struct Args {
+    /// CAN interface, e.g. vcan0.
+    #[arg(long)]
+    iface: String,
+    /// User scenario: fig3-path, sync-push, unilateral-push, coast-down, idle,
+    /// replay:FILE (session CSV) or smartwheel:FILE (SmartWheel export).
+    #[arg(long, default_value = "sync-push")]
+    scenario: String,
+    /// Replay one recorded wheel onto both wheels.
+    #[arg(long)]
+    mirror: bool,
+    /// Roller status frames per second per side (the host loop rate).
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Internal physics / drive-loop rate, Hz.
+    #[arg(long, default_value_t = 10_000)]
+    physics_rate: u32,
+    /// Send CAN FD frames (1 Mbit/s nominal, 5 Mbit/s data in the air-time model).
+    #[arg(long)]
+    fd: bool,
+    /// Fault to inject, e.g. "at=2.0s drop-status=100ms" (repeatable, or ';'-separated).
+    #[arg(long = "fault")]
+    faults: Vec<String>,
+    /// Stop after this many seconds of simulated time.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Drive command watchdog at power-up, ms (the host may reconfigure it).
+    #[arg(long, default_value_t = 50)]
+    watchdog_ms: u16,
+    /// Quick-stop / fault ramp, rad/s² (wheel).
+    #[arg(long, default_value_t = 20.0)]
+    quick_stop_decel: f64,
+    /// Seconds between status lines on stderr (0 = none).
+    #[arg(long, default_value_t = 1.0)]
+    status_every: f64,
+    /// Moment-sensor noise seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn fail(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("ergo-sim: error: {msg}");
+    ExitCode::from(2)
+}
+
+fn state_name(s: ergo_can_codec::DriveState) -> &'static str {
+    use ergo_can_codec::DriveState::*;
+    match s {
+        Init => "init",
+        Disabled => "disabled",
+        Enabled => "enabled",
+        QuickStop => "quick-stop",
+        Fault => "fault",
+    }
+}
+
+fn status_line<T: ergo_drivers::CanTransport>(
+    e: &Ergometer<T>,
+    p: &PacingStats,
+    tag: &str,
+) -> String {
+    let c = e.counters();
+    let b = e.bus_stats();
+    let inj = e.injection_counters();
+    let r = e.side(Side::Right);
+    let l = e.side(Side::Left);
+    let opt = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x:.4}"));
+    format!(
+        "ergo-sim: {tag} t={:.3} bus_load={:.1}% bus_load_mean={:.1}% max_tx_wait_us={:.0} \
+         rx={} accepted={} commands={} rejected={} crc={} length={} range={} repeated={} \
+         reordered={} jumped={} ignored={} config_applied={} config_refused={} \
+         tx_status={} tx_heartbeats={} tx_fault_reports={} tx_bus_overrun={} tx_errors={} \
+         inj_dropped={} inj_corrupted={} inj_out_of_range={} inj_replayed={} inj_duplicated={} \
+         inj_reordered={} inj_delayed={} \
+         state_right={} state_left={} speed_right={:.4} speed_left={:.4} \
+         wd_trip_right={} wd_trip_left={} last_cmd_right={} last_cmd_left={} \
+         periods={} late={} resyncs={}",
+        e.time_s(),
+        b.load_last_window * 100.0,
+        b.load_mean * 100.0,
+        b.max_tx_wait_s * 1e6,
+        c.rx_frames,
+        c.rx_accepted,
+        c.rx_commands,
+        c.rx_rejected(),
+        c.rx_rejected_crc,
+        c.rx_rejected_length,
+        c.rx_rejected_range,
+        c.rx_rejected_repeated,
+        c.rx_rejected_reordered,
+        c.rx_rejected_jumped,
+        c.rx_ignored,
+        c.config_applied,
+        c.config_refused,
+        c.tx_status,
+        c.tx_heartbeats,
+        c.tx_fault_reports,
+        c.tx_bus_overrun,
+        c.tx_errors,
+        inj.dropped,
+        inj.corrupted,
+        inj.out_of_range,
+        inj.replayed,
+        inj.duplicated,
+        inj.reordered,
+        inj.delayed,
+        state_name(r.state),
+        state_name(l.state),
+        r.speed_rad_s,
+        l.speed_rad_s,
+        opt(r.watchdog_trip_s),
+        opt(l.watchdog_trip_s),
+        opt(r.last_valid_command_s),
+        opt(l.last_valid_command_s),
+        p.periods,
+        p.late_periods,
+        p.resyncs,
+    )
+}
+
+fn main() -> ExitCode {
+    let args = match Args::try_parse() {
+        Ok(a) => a,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+                let _ = e.print();
+                return ExitCode::SUCCESS;
+            }
+            // One clear line, not clap's multi-line block.
+            let text = e.to_string();
+            let line = text
+                .lines()
+                .take_while(|l| !l.starts_with("Usage:"))
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect::<Vec<_>>()
+                .join(" ");
+            let line = line.trim_start_matches("error: ");
+            return fail(format!("{line} (see ergo-sim --help)"));
+        }
+    };
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return fail(format!(
+                "--duration {d}: must be a positive number of seconds"
+            ));
+        }
+    }
+    if !(args.status_every.is_finite() && args.status_every >= 0.0) {
+        return fail("--status-every must be a number of seconds, 0 or more");
+    }
+    let scenario = match Scenario::parse(&args.scenario, args.mirror) {
+        Ok(s) => s,
+        Err(e) => return fail(e),
+    };
+    let mut faults = FaultScript::new();
+    for f in &args.faults {
+        if let Err(e) = faults.parse_into(f) {
+            return fail(e);
+        }
+    }
+    let mut cfg = ErgometerConfig {
+        status_rate_hz: args.rate,
+        physics_rate_hz: args.physics_rate,
+        fd: args.fd,
+        bus_timing: if args.fd {
+            ergo_can_codec::busload::BusTiming::FD_1M_5M
+        } else {
+            ergo_can_codec::busload::BusTiming::CLASSIC_1M
+        },
+        ..ErgometerConfig::default()
+    };
+    cfg.drive.watchdog_ms = args.watchdog_ms;
+    cfg.drive.quick_stop_decel_rad_s2 = args.quick_stop_decel;
+    cfg.rollers[0].seed = args.seed.wrapping_mul(2);
+    cfg.rollers[1].seed = args.seed.wrapping_mul(2).wrapping_add(1);
+    if let Err(e) = cfg.validate() {
+        return fail(e);
+    }
+    let transport = match SocketCanTransport::open(
+        &SocketCanConfig::new(args.iface.clone()).with_fd(args.fd),
+    ) {
+        Ok(t) => t,
+        Err(e) => return fail(e),
+    };
+    let mut erg = match Ergometer::new(cfg, scenario, &faults, transport) {
+        Ok(e) => e,
+        Err(e) => return fail(e),
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        if let Err(e) = signal_hook::flag::register(sig, Arc::clone(&stop)) {
+            return fail(format!("cannot install signal handler: {e}"));
+        }
+    }
+    eprintln!(
+        "ergo-sim: running on {} scenario={} rate={} Hz physics={} Hz fd={} faults={}",
+        args.iface,
+        args.scenario,
+        args.rate,
+        args.physics_rate,
+        args.fd,
+        faults.items.len()
+    );
+    let mut opts = PacingOptions::for_rate(args.rate);
+    opts.duration_s = args.duration;
+    opts.report_every_s = args.status_every;
+    let stats = realtime::run(&mut erg, &opts, &stop, |e, p| {
+        eprintln!("{}", status_line(e, p, "status"))
+    });
+    eprintln!("{}", status_line(&erg, &stats, "final"));
+    ExitCode::SUCCESS
+}
