@@ -324,16 +324,15 @@ fn error_vs_reference(kind: ModelKind, dt: f64) -> f64 {
 
 #[test]
 fn dt_convergence_is_fourth_order() {
+    // Every dt here divides the 10 ms moment blocks, so only the integrator errs.
+    let e_500 = error_vs_reference(ModelKind::Wsc, 1.0 / 500.0);
     let e1 = error_vs_reference(ModelKind::Wsc, 1.0 / 1000.0);
     let e2 = error_vs_reference(ModelKind::Wsc, 1.0 / 2000.0);
-    let e_coarse = error_vs_reference(ModelKind::Wsc, 1.0 / 250.0);
-    let e_mid = error_vs_reference(ModelKind::Wsc, 1.0 / 500.0);
-    println!("WSC max state error vs 20 kHz: 250 Hz {e_coarse:.3e}, 500 Hz {e_mid:.3e}, 1 kHz {e1:.3e}, 2 kHz {e2:.3e}");
-    let order = (e_coarse / e_mid).log2();
-    assert!(
-        order > 3.5,
-        "observed order {order} ({e_coarse:e} → {e_mid:e})"
-    );
+    println!("WSC max state error vs 20 kHz: 500 Hz {e_500:.3e}, 1 kHz {e1:.3e}, 2 kHz {e2:.3e}");
+    for (coarse, fine) in [(e_500, e1), (e1, e2)] {
+        let order = (coarse / fine).log2();
+        assert!((3.5..4.6).contains(&order), "observed order {order} ({coarse:e} → {fine:e})");
+    }
     assert!(e1 < 1e-8 && e2 < 1e-9, "1 kHz {e1:e}, 2 kHz {e2:e}");
 }
 

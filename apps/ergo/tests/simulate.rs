@@ -1,0 +1,192 @@
+//! `ergo simulate` end to end: output format, numerics against the model crate, and
+//! every bad-input path exiting with status 2 and a one-line message.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use ergo_model::{ChairDynamics, ChairGeometry, ChairModel, ChairState, WscModel};
+
+const CONFIG: &str = "[chair]\nrear_wheel_radius = 0.30\nrear_track = 0.55\ncaster_track = 0.45\n\
+caster_base = 0.40\ncaster_trail = 0.05\n[dynamics]\nmass = 99.0\nyaw_inertia = 7.05\n\
+rolling_resistance = 14.0\n";
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ergo-simulate-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn ergo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ergo")).args(args).output().unwrap()
+}
+
+/// Writes config + input, runs simulate, returns (output, csv text).
+fn simulate(name: &str, config: &str, input: &str, extra: &[&str]) -> (Output, String) {
+    let d = dir(name);
+    let (c, i, o) = (d.join("user.toml"), d.join("in.csv"), d.join("out.csv"));
+    std::fs::write(&c, config).unwrap();
+    std::fs::write(&i, input).unwrap();
+    let mut args = vec![
+        "simulate",
+        "--config",
+        c.to_str().unwrap(),
+        "--input",
+        i.to_str().unwrap(),
+        "--output",
+        o.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let out = ergo(&args);
+    let text = std::fs::read_to_string(&o).unwrap_or_default();
+    (out, text)
+}
+
+fn push_csv(rows: usize, dt: f64) -> String {
+    let mut s = String::from("time_s,torque_right_nm,torque_left_nm,comment\n");
+    for k in 0..rows {
+        let t = k as f64 * dt;
+        let m = if (t % 1.0) < 0.4 { 20.0 } else { 0.0 };
+        s.push_str(&format!("{t},{},{},x\n", m, 0.6 * m));
+    }
+    s
+}
+
+fn parse(text: &str) -> Vec<Vec<f64>> {
+    text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect()
+}
+
+#[test]
+fn output_matches_the_model_stepped_directly() {
+    let input = push_csv(481, 1.0 / 240.0);
+    let (out, text) = simulate("ok", CONFIG, &input, &["--model", "wsc", "--rate", "2000"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        text.lines().next().unwrap(),
+        "time_s,omega_right_rad_s,omega_left_rad_s,caster_right_rad,caster_left_rad,x_m,y_m,phi_rad"
+    );
+    let rows = parse(&text);
+    assert_eq!(rows.len(), 481);
+    assert_eq!(rows[0][1..], [0.0; 7]);
+    // Same thing by hand: zero-order hold, round(Δt·rate) = 8 substeps per sample.
+    let g = ChairGeometry::new(0.30, 0.55, 0.45, 0.40, 0.05).unwrap();
+    let d = ChairDynamics::new(99.0, 7.05, 14.0).unwrap();
+    let mut m = WscModel::new(g, d);
+    let dt = 1.0 / 240.0;
+    for (k, row) in rows.iter().enumerate().skip(1) {
+        let t = (k - 1) as f64 * dt;
+        let mr = if (t % 1.0) < 0.4 { 20.0 } else { 0.0 };
+        let span = k as f64 * dt - t;
+        let n = (span * 2000.0).round() as u64;
+        for _ in 0..n {
+            m.step(mr, 0.6 * mr, span / n as f64);
+        }
+        let s = m.state();
+        let want = [s.wheel_speed[0], s.wheel_speed[1], s.caster_angle[0], s.caster_angle[1], s.pose.x_m, s.pose.y_m, s.pose.phi_rad];
+        for (a, b) in row[1..].iter().zip(want) {
+            assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "row {k}: {a} vs {b}");
+        }
+    }
+    // Right pushed harder: a left turn.
+    assert!(rows[480][7] > 0.0 && rows[480][6] > 0.0);
+}
+
+#[test]
+fn initial_speed_and_ire() {
+    let input = "time_s,torque_right_nm,torque_left_nm\n0,0,0\n0.5,0,0\n";
+    let (out, text) = simulate("v0", CONFIG, input, &["--model", "ire", "--initial-speed", "1.2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows = parse(&text);
+    assert_eq!(rows[0][1], 1.2 / 0.30);
+    assert_eq!(rows[0][2], 1.2 / 0.30);
+    // Coast: θ̇ = v0/rR − Froll/(m rR)·t exactly (constant deceleration).
+    let want = 1.2 / 0.3 - 14.0 / (99.0 * 0.3) * 0.5;
+    assert!((rows[1][1] - want).abs() < 1e-12, "{} vs {want}", rows[1][1]);
+}
+
+fn expect_usage_error(name: &str, config: &str, input: &str, needles: &[&str]) {
+    let (out, _) = simulate(name, config, input, &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{name}: one line: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{name}: {err:?} should mention {n:?}");
+    }
+}
+
+#[test]
+fn bad_inputs_exit_2_with_one_clear_line() {
+    expect_usage_error("nocol", CONFIG, "time_s,torque_right_nm\n0,1\n", &["missing column `torque_left_nm`"]);
+    expect_usage_error(
+        "nonnum",
+        CONFIG,
+        "time_s,torque_right_nm,torque_left_nm\n0,1,1\n0.1,abc,1\n",
+        &["in.csv:3", "torque_right_nm", "not a number"],
+    );
+    expect_usage_error(
+        "nan",
+        CONFIG,
+        "time_s,torque_right_nm,torque_left_nm\n0,1,1\n0.1,1,NaN\n",
+        &["in.csv:3", "torque_left_nm", "not finite"],
+    );
+    expect_usage_error(
+        "inf",
+        CONFIG,
+        "time_s,torque_right_nm,torque_left_nm\n0,1,1\n0.1,inf,1\n",
+        &["in.csv:3", "not finite"],
+    );
+    expect_usage_error(
+        "order",
+        CONFIG,
+        "time_s,torque_right_nm,torque_left_nm\n0,1,1\n0.1,1,1\n0.1,1,1\n",
+        &["in.csv:4", "strictly increase"],
+    );
+    expect_usage_error("empty", CONFIG, "", &["in.csv"]);
+    expect_usage_error("headeronly", CONFIG, "time_s,torque_right_nm,torque_left_nm\n", &["no data rows"]);
+    expect_usage_error(
+        "badcfg",
+        &CONFIG.replace("caster_trail = 0.05", "caster_trail = 0"),
+        "time_s,torque_right_nm,torque_left_nm\n0,1,1\n",
+        &["user.toml:6", "chair.caster_trail"],
+    );
+    expect_usage_error(
+        "unknownkey",
+        &CONFIG.replace("mass = 99.0", "mass = 99.0\nmass_kg = 3"),
+        "time_s,torque_right_nm,torque_left_nm\n0,1,1\n",
+        &["user.toml:9", "mass_kg"],
+    );
+}
+
+#[test]
+fn missing_files_exit_2() {
+    let out = ergo(&["simulate", "--config", "/nonexistent/user.toml", "--input", "x.csv", "--output", "y.csv"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/user.toml"));
+    let d = dir("noinput");
+    std::fs::write(d.join("user.toml"), CONFIG).unwrap();
+    let out = ergo(&[
+        "simulate",
+        "--config",
+        d.join("user.toml").to_str().unwrap(),
+        "--input",
+        "/nonexistent/in.csv",
+        "--output",
+        d.join("o.csv").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/in.csv"));
+}
+
+#[test]
+fn low_mass_warns_offline_but_runs() {
+    let (out, text) = simulate(
+        "lowmass",
+        &CONFIG.replace("mass = 99.0", "mass = 12.0"),
+        "time_s,torque_right_nm,torque_left_nm\n0,5,5\n0.1,5,5\n",
+        &[],
+    );
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("warning"));
+    assert_eq!(parse(&text).len(), 2);
+    let _ = ChairState::REST;
+}
