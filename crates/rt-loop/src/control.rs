@@ -120,6 +120,11 @@ struct Roller {
     drive_state: Option<DriveState>,
     /// A frame was accepted this cycle.
     fresh: bool,
+    /// A fault reset was sent: reports of Fault from before it are ignored until the
+    /// drive reports any other state.
+    reset_grace: bool,
+    /// Loop cycle of the last accepted frame.
+    last_accept_cycle: u64,
 }
 
 impl Roller {
@@ -134,6 +139,8 @@ impl Roller {
             moment_nm: 0.0,
             drive_state: None,
             fresh: false,
+            reset_grace: false,
+            last_accept_cycle: 0,
         }
     }
     /// Forget the stream (after a reset), keep the accumulated angle.
@@ -364,6 +371,12 @@ impl<T: CanTransport, S: TelemetrySink> ControlLoop<T, S> {
     pub fn model(&self) -> &AnyModel {
         &self.model
     }
+    /// The model, mutably: fault injection in tests only (a loop whose model is
+    /// changed behind its back is not the loop that was validated).
+    #[doc(hidden)]
+    pub fn model_mut_for_tests(&mut self) -> &mut AnyModel {
+        &mut self.model
+    }
     /// The zero-moment offsets captured by the last calibration, N·m.
     pub fn moment_offsets_nm(&self) -> [f64; 2] {
         self.offsets_nm
@@ -452,6 +465,9 @@ impl<T: CanTransport, S: TelemetrySink> ControlLoop<T, S> {
                     self.tx.consecutive_failures = 0;
                     self.tx.fault_reset_pending = true;
                     self.enter_waiting();
+                    for r in &mut self.rollers {
+                        r.reset_grace = true;
+                    }
                     CommandResult::Ok
                 } else {
                     CommandResult::WrongState
@@ -527,12 +543,14 @@ impl<T: CanTransport, S: TelemetrySink> ControlLoop<T, S> {
         match msg {
             Message::RollerStatus(st) => self.handle_status(&st),
             Message::FaultReport(fr) => {
-                if fr.code != FaultCode::NONE || fr.state == DriveState::Fault {
+                let grace = self.rollers[fr.side.index()].reset_grace;
+                if !grace && (fr.code != FaultCode::NONE || fr.state == DriveState::Fault) {
                     self.raise(fault::DRIVE_FAULT);
                 }
             }
             Message::DriveHeartbeat(hb) => {
-                if hb.state == DriveState::Fault {
+                let grace = self.rollers[hb.side.index()].reset_grace;
+                if !grace && hb.state == DriveState::Fault {
                     self.raise(fault::DRIVE_FAULT);
                 }
             }
@@ -562,14 +580,22 @@ impl<T: CanTransport, S: TelemetrySink> ControlLoop<T, S> {
                 return;
             }
         };
+        let stale_cycles = self.stale_cycles as u64;
+        let cycle = self.cycle;
         let r = &mut self.rollers[i];
         let delta = units::count_delta(st.encoder_count, r.last_count);
+        let since = cycle.saturating_sub(r.last_accept_cycle);
         match lost {
-            Some(lost) if r.seen && !r.reref => {
+            // In sequence after a short gap: speed from the counter distance (the
+            // drive's time base), plausibility against the longer of that and the
+            // loop's own elapsed time (a drive that went quiet without counting).
+            Some(lost) if r.seen && !r.reref && since <= stale_cycles => {
                 let frames = lost as f64 + 1.0;
-                if (delta as f64).abs() > self.max_counts_per_frame * frames {
+                let elapsed = frames.max(since as f64);
+                if (delta as f64).abs() > self.max_counts_per_frame * elapsed {
                     self.counters.rx_invalid += 1;
                     r.last_count = st.encoder_count;
+                    r.last_accept_cycle = cycle;
                     r.reref = true;
                     self.raise(fault::ENCODER_IMPLAUSIBLE);
                     return;
@@ -586,13 +612,18 @@ impl<T: CanTransport, S: TelemetrySink> ControlLoop<T, S> {
                 r.reref = false;
             }
         }
+        r.last_accept_cycle = cycle;
         r.last_count = st.encoder_count;
         r.seen = true;
         r.fresh = true;
         r.moment_nm = st.moment_nm();
         r.drive_state = Some(st.state);
+        if st.state != DriveState::Fault {
+            r.reset_grace = false;
+        }
         let speed = r.speed_rad_s;
-        if st.state == DriveState::Fault {
+        let grace = r.reset_grace;
+        if st.state == DriveState::Fault && !grace {
             self.raise(fault::DRIVE_FAULT);
         }
         if st.moment_nm().abs() >= self.cfg.safety.moment_saturation_nm {
