@@ -475,14 +475,18 @@ impl Lane {
     }
 
     fn remember(&mut self, f: &CanFrame) -> Option<CanFrame> {
-        let slot = (f.id as usize) % LAST_SLOTS;
-        let prev = if self.last[slot].0 == f.id {
-            self.last[slot].1
-        } else {
-            None
-        };
+        if let Some(e) = self.last.iter_mut().find(|e| e.0 == f.id) {
+            return e.1.replace(*f);
+        }
+        // New ID: take the next slot round-robin (the protocol has 10 IDs).
+        let slot = (self.seq as usize) % LAST_SLOTS;
+        let slot = self
+            .last
+            .iter()
+            .position(|e| e.0 == u32::MAX)
+            .unwrap_or(slot);
         self.last[slot] = (f.id, Some(*f));
-        prev
+        None
     }
 }
 

@@ -29,6 +29,7 @@ pub mod bus;
 pub mod drive;
 mod ergometer;
 pub mod fault;
+pub mod host;
 pub mod path;
 pub mod realtime;
 pub mod replay;

@@ -1,0 +1,96 @@
+//! `ergo-sim` command-line behaviour that needs no CAN hardware: bad arguments and a
+//! missing interface give one clear line on stderr and exit status 2.
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_ergo-sim"))
+        .args(args)
+        .output()
+        .expect("run ergo-sim");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn one_line(s: &str) -> bool {
+    s.trim_end().lines().count() == 1
+}
+
+#[test]
+fn bad_arguments_exit_2_with_one_line() {
+    for (args, needle) in [
+        (vec!["--scenario", "fig3-path"], "--iface"),
+        (
+            vec!["--iface", "vcan0", "--scenario", "figure8"],
+            "unknown scenario 'figure8'",
+        ),
+        (
+            vec!["--iface", "vcan0", "--fault", "at=1s explode=1s"],
+            "unknown action 'explode'",
+        ),
+        (
+            vec!["--iface", "vcan0", "--fault", "drop-status=1s"],
+            "at=TIME",
+        ),
+        (vec!["--iface", "vcan0", "--rate", "0"], "status rate"),
+        (vec!["--iface", "vcan0", "--rate", "abc"], "abc"),
+        (
+            vec!["--iface", "vcan0", "--physics-rate", "12345"],
+            "physics_rate_hz",
+        ),
+        (vec!["--iface", "vcan0", "--duration=-1"], "--duration"),
+        (
+            vec!["--iface", "vcan0", "--watchdog-ms", "0"],
+            "watchdog_ms",
+        ),
+        (
+            vec![
+                "--iface",
+                "vcan0",
+                "--scenario",
+                "replay:/nonexistent/s.csv",
+            ],
+            "/nonexistent/s.csv",
+        ),
+    ] {
+        let (code, err) = run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(one_line(&err), "{args:?}: not one line: {err}");
+        assert!(err.starts_with("ergo-sim: error: "), "{err}");
+    }
+}
+
+#[test]
+fn missing_interface_or_kernel_can_is_a_clear_error() {
+    // On this machine the kernel has no SocketCAN; on a lab PC vcan9 does not exist.
+    // Either way: exit 2, one line naming the interface and how to fix it.
+    let (code, err) = run(&[
+        "--iface",
+        "vcan9",
+        "--scenario",
+        "fig3-path",
+        "--duration",
+        "1",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("'vcan9'"), "{err}");
+    assert!(
+        err.contains("SocketCAN") || err.contains("ip link add"),
+        "{err}"
+    );
+    assert!(one_line(&err), "{err}");
+}
+
+#[test]
+fn help_exits_0() {
+    let out = Command::new(env!("CARGO_BIN_EXE_ergo-sim"))
+        .arg("--help")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("--scenario") && s.contains("--fault"));
+}
