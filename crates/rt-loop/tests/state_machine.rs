@@ -1,6 +1,8 @@
 //! Safety state machine and fault reactions, in simulated time (2 kHz, lockstep with
 //! the test rig of `common`). Every fault test states its detection time in cycles.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use common::{idle, pushes, Harness};

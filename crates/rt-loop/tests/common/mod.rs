@@ -8,6 +8,8 @@
 //! watchdog → Fault (fault report). A status frame per side per step.
 #![allow(dead_code)]
 
+pub mod sim;
+
 use ergo_can_codec::{
     units, AliveCounter, ControlBits, DriveConfig, DriveState, FaultCode, FaultFlags, FaultReport,
     Message, RollerStatus, Side,

@@ -1,0 +1,87 @@
+//! The loop in lockstep with the `ergo-sim-hw` mock ergometer (in-process transport,
+//! simulated time).
+
+use ergo_drivers::{pair, InProcEndpoint};
+use ergo_rt_loop::{
+    command_queue, CommandSender, ControlLoop, LoopCommand, LoopConfig, LoopState, RingSink,
+};
+use ergo_sim_hw::{Ergometer, ErgometerConfig, FaultScript, PushParams, Scenario};
+
+/// Synchronous pushes starting at 1 s (after the 0.5 s calibration).
+pub fn late_sync_push() -> Scenario {
+    Scenario::SyncPush(PushParams {
+        start_s: 1.0,
+        ..PushParams::default()
+    })
+}
+
+pub struct SimHarness {
+    pub ctl: ControlLoop<InProcEndpoint, RingSink>,
+    pub sim: Ergometer<InProcEndpoint>,
+    pub tx: CommandSender,
+    pub k: u64,
+    seq: u64,
+}
+
+impl SimHarness {
+    pub fn new(cfg: LoopConfig, scenario: Scenario, faults: &str, ring: usize) -> Self {
+        let (host, dev) = pair(256);
+        let sim_cfg = ErgometerConfig {
+            status_rate_hz: cfg.rate_hz as f64,
+            ..ErgometerConfig::default()
+        };
+        let script = FaultScript::parse(faults).expect("fault script");
+        let sim = Ergometer::new(sim_cfg, scenario, &script, dev).expect("sim config");
+        let (tx, rx) = command_queue(8);
+        let ctl = ControlLoop::new(cfg, super::model(), host, RingSink::new(ring), rx)
+            .expect("loop config");
+        SimHarness {
+            ctl,
+            sim,
+            tx,
+            k: 0,
+            seq: 0,
+        }
+    }
+
+    pub fn step(&mut self) {
+        let p = self.ctl.period_ns();
+        self.ctl.cycle(self.k * p);
+        self.sim.step_ns(p);
+        self.k += 1;
+    }
+
+    pub fn run(&mut self, n: u64) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    pub fn run_until(&mut self, max: u64, pred: impl Fn(&Self) -> bool) -> Option<u64> {
+        for n in 1..=max {
+            self.step();
+            if pred(self) {
+                return Some(n);
+            }
+        }
+        None
+    }
+
+    pub fn command(&mut self, c: LoopCommand) {
+        self.seq += 1;
+        self.tx.send(self.seq, c).unwrap();
+    }
+
+    pub fn state(&self) -> LoopState {
+        self.ctl.state()
+    }
+
+    /// Boots to Ready and starts; asserts both.
+    pub fn boot_and_start(&mut self) {
+        self.run_until(4000, |h| h.state() == LoopState::Ready)
+            .unwrap_or_else(|| panic!("never Ready: {:?} {:?}", self.ctl, self.sim));
+        self.command(LoopCommand::Start);
+        self.step();
+        assert_eq!(self.state(), LoopState::Running);
+    }
+}
