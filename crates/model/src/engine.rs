@@ -273,6 +273,9 @@ const MAX_EVENTS_PER_STEP: usize = 4;
 /// Root-finding iterations per event (Illinois with a bisection guard; typically
 /// 2–5 when the acceleration is nearly constant over the step, as it is at 1–2 kHz).
 const MAX_ROOT_ITERS: usize = 48;
+/// A crossing is located once the rolling speed just past it is below this (m/s for
+/// a caster, rad/s for an IRE wheel): far below the settle thresholds.
+const CROSSING_TOL: f64 = 1e-12;
 /// The stage angles are carried by rotation; every this many steps they are
 /// recomputed from the angles themselves so rounding cannot accumulate.
 const EXACT_TRIG_EVERY: u32 = 64;
@@ -378,7 +381,8 @@ fn crossing<P: Plant>(
             }
             side = 1;
         }
-        if hi - lo <= 1e-13 * h || f == 0.0 {
+        // Done once just past the crossing by a negligible rolling speed, or bracketed.
+        if (f <= 0.0 && f > -CROSSING_TOL) || hi - lo <= 1e-13 * h {
             break;
         }
     }

@@ -331,7 +331,10 @@ fn dt_convergence_is_fourth_order() {
     println!("WSC max state error vs 20 kHz: 500 Hz {e_500:.3e}, 1 kHz {e1:.3e}, 2 kHz {e2:.3e}");
     for (coarse, fine) in [(e_500, e1), (e1, e2)] {
         let order = (coarse / fine).log2();
-        assert!((3.5..4.6).contains(&order), "observed order {order} ({coarse:e} → {fine:e})");
+        assert!(
+            (3.5..4.6).contains(&order),
+            "observed order {order} ({coarse:e} → {fine:e})"
+        );
     }
     assert!(e1 < 1e-8 && e2 < 1e-9, "1 kHz {e1:e}, 2 kHz {e2:e}");
 }
