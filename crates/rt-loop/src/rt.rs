@@ -313,6 +313,24 @@ pub fn run_loop<T: CanTransport, S: TelemetrySink, C: Clock>(
     clock: &C,
     limit: RunLimit,
 ) {
+    run_loop_with(ctl, clock, limit, |_| {});
+}
+
+/// [`run_loop`] with `after` called on the loop thread after every cycle, outside the
+/// measured compute time but inside the period (e.g. stepping a lock-step simulator,
+/// or the benchmark's bookkeeping). `after` must obey the loop's rules: no blocking,
+/// no allocation, no lock.
+pub fn run_loop_with<T, S, C, F>(
+    ctl: &mut ControlLoop<T, S>,
+    clock: &C,
+    limit: RunLimit,
+    mut after: F,
+) where
+    T: CanTransport,
+    S: TelemetrySink,
+    C: Clock,
+    F: FnMut(&mut ControlLoop<T, S>),
+{
     let shared: &LoopShared = &Arc::clone(ctl.shared());
     let period = ctl.period_ns();
     let mut next = clock.now_ns() + period;
@@ -333,9 +351,11 @@ pub fn run_loop<T: CanTransport, S: TelemetrySink, C: Clock>(
             missed,
         });
         ctl.cycle(wake);
-        let end = clock.now_ns();
-        prev_compute = end.saturating_sub(wake);
+        let done = clock.now_ns();
+        prev_compute = done.saturating_sub(wake);
         shared.compute_time.record(prev_compute);
+        after(ctl);
+        let end = clock.now_ns();
         cycles += 1;
         next += period;
         // Overrun: the next deadline already passed. Skip whole periods, count them,
@@ -385,6 +405,21 @@ where
     T: CanTransport + Send + 'static,
     S: TelemetrySink + Send + 'static,
 {
+    spawn_with(ctl, rt, limit, |_| {})
+}
+
+/// [`spawn`] with a per-cycle `after` hook (see [`run_loop_with`]).
+pub fn spawn_with<T, S, F>(
+    ctl: ControlLoop<T, S>,
+    rt: RtConfig,
+    limit: RunLimit,
+    after: F,
+) -> Result<LoopThread<T, S>, RtSetupError>
+where
+    T: CanTransport + Send + 'static,
+    S: TelemetrySink + Send + 'static,
+    F: FnMut(&mut ControlLoop<T, S>) + Send + 'static,
+{
     let shared = Arc::clone(ctl.shared());
     let (tx, rx) = mpsc::sync_channel::<Result<Vec<RtWarning>, RtSetupError>>(1);
     let stack = rt.prefault_stack_bytes + 512 * 1024;
@@ -397,7 +432,7 @@ where
                 Ok(w) => {
                     let _ = tx.send(Ok(w));
                     drop(tx);
-                    run_loop(&mut ctl, &MonotonicClock, limit);
+                    run_loop_with(&mut ctl, &MonotonicClock, limit, after);
                 }
                 Err(e) => {
                     let _ = tx.send(Err(e));
