@@ -93,6 +93,14 @@ pub struct RawSafety {
     pub max_missed_deadlines_per_s: S<i64>,
     /// A measured moment at or beyond this magnitude is sensor saturation (fault), N·m.
     pub moment_saturation_nm: S<f64>,
+    /// Wheel speed below which a roller counts as at rest for the zero-moment
+    /// calibration, rad/s (default: the loop's, printed by `--check-config`).
+    pub rest_speed_rad_s: Option<S<f64>>,
+    /// Largest zero-moment offset accepted by the calibration, N·m (default: the
+    /// loop's; beyond it someone holds the handrims or a sensor is off).
+    pub max_moment_offset_nm: Option<S<f64>>,
+    /// Consecutive failed sends that latch a TX fault (default: the loop's).
+    pub max_consecutive_tx_failures: Option<S<i64>>,
 }
 
 /// `[hardware]` as written.
@@ -106,6 +114,9 @@ pub struct RawHardware {
     /// Start the loop (Ready → Running) without waiting for `ergo ctl start`
     /// (sim only; default false).
     pub autostart: Option<S<bool>>,
+    /// Fault-injection script of the simulator (sim only; `ergo-sim-hw` syntax,
+    /// e.g. `"at=5s drop-status=100ms"`; times are simulated time since start).
+    pub faults: Option<S<String>>,
 }
 
 /// `[telemetry]` as written.
@@ -237,6 +248,12 @@ pub struct SafetyConfig {
     pub max_missed_deadlines_per_s: u32,
     /// N·m.
     pub moment_saturation_nm: f64,
+    /// rad/s; `None`: the loop's default (ergod reports it as a default used).
+    pub rest_speed_rad_s: Option<f64>,
+    /// N·m; `None`: the loop's default.
+    pub max_moment_offset_nm: Option<f64>,
+    /// Count; `None`: the loop's default.
+    pub max_consecutive_tx_failures: Option<u32>,
 }
 
 impl SafetyConfig {
@@ -258,6 +275,9 @@ pub enum HardwareConfig {
         scenario: String,
         /// Go Running without a start command.
         autostart: bool,
+        /// Fault-injection script (empty: none); ergod parses it and reports errors
+        /// with [`DaemonConfig::faults_span`].
+        faults: String,
     },
     /// Real (or virtual) CAN through SocketCAN on `can.interface`.
     SocketCan,
@@ -295,6 +315,8 @@ pub struct DaemonConfig {
     pub defaults_used: Vec<String>,
     /// Span of `hardware.scenario` (for errors about an unknown scenario).
     pub scenario_span: Option<Range<usize>>,
+    /// Span of `hardware.faults`.
+    pub faults_span: Option<Range<usize>>,
 }
 
 struct V<'a> {
@@ -468,7 +490,7 @@ impl ConfigSource {
                 "only meaningful with hardware.kind = \"sim\"; remove it",
             )
         };
-        let (hardware, scenario_span) = match h.kind.get_ref().as_str() {
+        let (hardware, scenario_span, faults_span) = match h.kind.get_ref().as_str() {
             "sim" => {
                 let sc = h.scenario.as_ref().ok_or_else(|| {
                     v.err(
@@ -483,8 +505,14 @@ impl ConfigSource {
                     HardwareConfig::Sim {
                         scenario,
                         autostart: h.autostart.as_ref().map(|b| *b.get_ref()).unwrap_or(false),
+                        faults: h
+                            .faults
+                            .as_ref()
+                            .map(|f| f.get_ref().clone())
+                            .unwrap_or_default(),
                     },
                     Some(sc.span()),
+                    h.faults.as_ref().map(|f| f.span()),
                 )
             }
             "socketcan" => {
@@ -494,7 +522,10 @@ impl ConfigSource {
                 if let Some(s) = &h.autostart {
                     return Err(sim_only(&v, "hardware.autostart", s.span(), s.get_ref()));
                 }
-                (HardwareConfig::SocketCan, None)
+                if let Some(s) = &h.faults {
+                    return Err(sim_only(&v, "hardware.faults", s.span(), s.get_ref()));
+                }
+                (HardwareConfig::SocketCan, None, None)
             }
             other => {
                 return Err(v.err(
@@ -696,7 +727,38 @@ impl ConfigSource {
             units::MOMENT_MAX_NM,
             "above the protocol's 327.67 N·m moment range: saturation could not be seen",
         )?;
+        let rest_speed_rad_s = match &s.rest_speed_rad_s {
+            Some(x) => Some(v.pos_f64(
+                "safety.rest_speed_rad_s",
+                x,
+                max_wheel_speed_rad_s,
+                "must be below safety.max_wheel_speed_rad_s",
+            )?),
+            None => None,
+        };
+        let max_moment_offset_nm = match &s.max_moment_offset_nm {
+            Some(x) => Some(v.pos_f64(
+                "safety.max_moment_offset_nm",
+                x,
+                moment_saturation_nm,
+                "must be below safety.moment_saturation_nm",
+            )?),
+            None => None,
+        };
+        let max_consecutive_tx_failures = match &s.max_consecutive_tx_failures {
+            Some(x) => Some(v.int_in(
+                "safety.max_consecutive_tx_failures",
+                x,
+                1,
+                rate.hz() as i64,
+                "must be 1..=rate_hz (at most one second of failed sends)",
+            )? as u32),
+            None => None,
+        };
         let safety = SafetyConfig {
+            rest_speed_rad_s,
+            max_moment_offset_nm,
+            max_consecutive_tx_failures,
             max_wheel_speed_rad_s,
             max_accel_rad_s2,
             status_timeout_ms,
@@ -777,6 +839,7 @@ impl ConfigSource {
             bus_load,
             defaults_used: v.defaults,
             scenario_span,
+            faults_span,
         })
     }
 }
@@ -860,10 +923,16 @@ impl DaemonConfig {
             HardwareConfig::Sim {
                 scenario,
                 autostart,
+                faults,
             } => writeln!(
                 s,
-                "hardware: built-in simulator, scenario {scenario:?}{}",
-                if *autostart { ", autostart" } else { "" }
+                "hardware: built-in simulator, scenario {scenario:?}{}{}",
+                if *autostart { ", autostart" } else { "" },
+                if faults.is_empty() {
+                    String::new()
+                } else {
+                    format!(", injected faults {faults:?}")
+                }
             ),
             HardwareConfig::SocketCan => writeln!(s, "hardware: socketcan"),
         };

@@ -331,7 +331,8 @@ fn mode_dependent_keys() {
         d.hardware,
         HardwareConfig::Sim {
             scenario: "push".into(),
-            autostart: true
+            autostart: true,
+            faults: String::new(),
         }
     );
     let span = d.scenario_span.unwrap();

@@ -1,0 +1,560 @@
+//! `ergod --config FILE`: builds everything before the first cycle, starts the loop
+//! thread, and runs the supervisor on the calling thread until SIGTERM/SIGINT, then
+//! brings the rollers to rest (SafeStop ramp) and returns.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+use ergo_config::{ConfigError, ConfigSource, DaemonConfig, HardwareConfig};
+use ergo_model::AnyModel;
+use ergo_rt_loop::rt::{run_loop, setup_current_thread};
+use ergo_rt_loop::{
+    command_queue, CommandSender, ControlLoop, LoopCommand, LoopShared, LoopState, MonotonicClock,
+    RtConfig, RtWarning, RunLimit, SafetyLimits,
+};
+use ergo_telemetry::{CommandResult, ControlRequest, ControlResponse};
+use iceoryx2::prelude::ipc;
+
+use crate::hardware::{self, CycleSink, HardwareError};
+use crate::ipc::{self as ergo_ipc, PublisherStats};
+use crate::supervisor::{self, Decision, Reporter, WatchdogGate, COMMAND_TIMEOUT, TICK};
+
+/// Why the daemon stopped or could not start. [`DaemonError::exit_code`] maps it to
+/// the process status.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The configuration is wrong (exit 2).
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    /// Start-up failed: hardware, real-time setup, iceoryx2 (exit 1).
+    #[error("{0}")]
+    Setup(String),
+    /// Something failed while running (exit 1).
+    #[error("{0}")]
+    Runtime(String),
+}
+
+impl DaemonError {
+    /// Process exit status.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            DaemonError::Config(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+/// The rt-loop configuration from the validated file.
+pub fn loop_config(cfg: &DaemonConfig) -> ergo_rt_loop::LoopConfig {
+    let s = &cfg.safety;
+    let d = SafetyLimits::default();
+    ergo_rt_loop::LoopConfig {
+        rate_hz: cfg.loop_.rate.hz(),
+        counts_per_wheel_rev: cfg.can.counts_per_wheel_rev,
+        heartbeat_hz: cfg.can.heartbeat_hz,
+        calibration_s: cfg.loop_.calibration_ms as f64 / 1000.0,
+        safety: SafetyLimits {
+            max_wheel_speed_rad_s: s.max_wheel_speed_rad_s,
+            max_accel_rad_s2: s.max_accel_rad_s2,
+            status_timeout_s: s.status_timeout_ms as f64 / 1000.0,
+            safe_stop_decel_rad_s2: s.safe_stop_decel_rad_s2,
+            drive_watchdog_ms: s.drive_watchdog_ms,
+            max_frame_errors_per_s: s.max_frame_errors_per_s,
+            max_missed_deadlines_per_s: s.max_missed_deadlines_per_s,
+            moment_saturation_nm: s.moment_saturation_nm,
+            rest_speed_rad_s: s.rest_speed_rad_s.unwrap_or(d.rest_speed_rad_s),
+            max_moment_offset_nm: s.max_moment_offset_nm.unwrap_or(d.max_moment_offset_nm),
+            max_consecutive_tx_failures: s
+                .max_consecutive_tx_failures
+                .unwrap_or(d.max_consecutive_tx_failures),
+        },
+    }
+}
+
+/// The loop-internal thresholds that were not in the file and took ergo-rt-loop's
+/// defaults (printed by `--check-config`, logged at start).
+pub fn loop_defaults_used(cfg: &DaemonConfig) -> Vec<String> {
+    let d = SafetyLimits::default();
+    let s = &cfg.safety;
+    let mut v = Vec::new();
+    if s.rest_speed_rad_s.is_none() {
+        v.push(format!("safety.rest_speed_rad_s = {}", d.rest_speed_rad_s));
+    }
+    if s.max_moment_offset_nm.is_none() {
+        v.push(format!(
+            "safety.max_moment_offset_nm = {}",
+            d.max_moment_offset_nm
+        ));
+    }
+    if s.max_consecutive_tx_failures.is_none() {
+        v.push(format!(
+            "safety.max_consecutive_tx_failures = {}",
+            d.max_consecutive_tx_failures
+        ));
+    }
+    v
+}
+
+/// Full validation, as `--check-config` and the daemon do it: the file, the loop's
+/// own check, the simulator's scenario and fault script (with key and line).
+pub fn check(src: &ConfigSource) -> Result<DaemonConfig, ConfigError> {
+    let cfg = src.daemon()?;
+    let lcfg = loop_config(&cfg);
+    if let Err(e) = lcfg.validate() {
+        // The file's checks are stricter than the loop's; reaching this is a bug in
+        // one of them, reported against the section.
+        return Err(ConfigError::Syntax {
+            path: src.path.clone(),
+            line: 1,
+            message: format!("the loop refuses this configuration: {e}"),
+        });
+    }
+    if let HardwareConfig::Sim {
+        scenario, faults, ..
+    } = &cfg.hardware
+    {
+        if let Err(e) = ergo_sim_hw::Scenario::parse(scenario, false) {
+            return Err(src.invalid(
+                "hardware.scenario",
+                cfg.scenario_span.clone().unwrap_or(0..0),
+                format!("{scenario:?}"),
+                e.to_string(),
+            ));
+        }
+        if !faults.trim().is_empty() {
+            if let Err(e) = ergo_sim_hw::FaultScript::parse(faults) {
+                return Err(src.invalid(
+                    "hardware.faults",
+                    cfg.faults_span.clone().unwrap_or(0..0),
+                    format!("{faults:?}"),
+                    e.to_string(),
+                ));
+            }
+        }
+    }
+    Ok(cfg)
+}
+
+/// The loop thread, its set-up result and the telemetry thread.
+type LoopThreads = (
+    std::thread::JoinHandle<()>,
+    Started,
+    Option<std::thread::JoinHandle<()>>,
+);
+
+/// Handles that outlive the loop thread's set-up.
+struct Started {
+    shared: Arc<LoopShared>,
+    warnings: Vec<RtWarning>,
+}
+
+/// Counters the loop thread exposes besides [`LoopShared`].
+#[derive(Debug, Default)]
+pub struct LoopExtras {
+    /// Telemetry publisher counters.
+    pub publisher: Arc<PublisherStats>,
+    /// Allocations made by the loop thread after its first cycle.
+    pub allocations_after_first_cycle: AtomicU64,
+    /// Set once a published sample said Running.
+    pub running_seen: Arc<AtomicBool>,
+}
+
+fn block_termination_signals() {
+    // The supervisor handles SIGTERM/SIGINT; keep them off the real-time thread.
+    // SAFETY: sigset_t is plain data, initialised by sigemptyset before use.
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+    }
+}
+
+/// Sink wrapper that records the loop thread's allocation count every cycle.
+struct CountingSink {
+    inner: CycleSink,
+    extras: Arc<LoopExtras>,
+    base: Option<u64>,
+}
+
+impl ergo_rt_loop::TelemetrySink for CountingSink {
+    fn publish(&mut self, sample: &ergo_rt_loop::TelemetrySample) {
+        self.inner.publish(sample);
+        let now = ergo_rt_loop::alloc_count::thread_allocations();
+        match self.base {
+            None => self.base = Some(now),
+            Some(b) => self
+                .extras
+                .allocations_after_first_cycle
+                .store(now - b, Ordering::Relaxed),
+        }
+    }
+}
+
+fn spawn_loop(
+    cfg: &DaemonConfig,
+    commands: ergo_rt_loop::CommandReceiver,
+    extras: Arc<LoopExtras>,
+) -> Result<LoopThreads, DaemonError> {
+    let lcfg = loop_config(cfg);
+    let model = AnyModel::new(cfg.loop_.model, cfg.model.geometry, cfg.model.dynamics);
+    let (link, sim) = hardware::build(cfg).map_err(|e| match e {
+        HardwareError::Open { .. } => DaemonError::Setup(e.to_string()),
+        other => DaemonError::Setup(other.to_string()),
+    })?;
+    let rt = RtConfig {
+        priority: cfg.loop_.priority,
+        core: cfg.loop_.core,
+        lock_memory: true,
+        allow_non_rt: cfg.loop_.allow_non_rt,
+        ..RtConfig::default()
+    };
+    // The telemetry thread owns the iceoryx2 publisher (iceoryx2 allocates per loan);
+    // the loop only copies samples into its ring.
+    let (relay, relay_thread) = if cfg.telemetry.enabled {
+        let (relay, rx) = ergo_ipc::relay(Arc::clone(&extras.publisher));
+        let h = ergo_ipc::spawn_relay_thread(
+            cfg.telemetry.service.clone(),
+            rx,
+            Arc::clone(&extras.publisher),
+            Duration::from_micros(500),
+        )
+        .map_err(|e| DaemonError::Setup(e.to_string()))?;
+        (Some(relay), Some(h))
+    } else {
+        (None, None)
+    };
+    let (tx, rx) = mpsc::sync_channel::<Result<Started, String>>(1);
+    let stack = rt.prefault_stack_bytes + 1024 * 1024;
+    let handle = std::thread::Builder::new()
+        .name("ergod-loop".into())
+        .stack_size(stack)
+        .spawn(move || {
+            block_termination_signals();
+            let sink = CountingSink {
+                inner: CycleSink::new(relay, sim, Arc::clone(&extras.running_seen)),
+                extras: Arc::clone(&extras),
+                base: None,
+            };
+            let mut ctl = match ControlLoop::new(lcfg, model, link, sink, commands) {
+                Ok(c) => c,
+                Err(e) => {
+                    let _ = tx.send(Err(format!("the loop refuses its configuration: {e}")));
+                    return;
+                }
+            };
+            let shared = Arc::clone(ctl.shared());
+            match setup_current_thread(&rt) {
+                Ok(warnings) => {
+                    let _ = tx.send(Ok(Started { shared, warnings }));
+                }
+                Err(e) => {
+                    let _ = tx.send(Err(e.to_string()));
+                    return;
+                }
+            }
+            drop(tx);
+            run_loop(&mut ctl, &MonotonicClock, RunLimit::default());
+        })
+        .map_err(|e| DaemonError::Setup(format!("cannot start the loop thread: {e}")))?;
+    let started = match rx.recv() {
+        Ok(Ok(started)) => Ok((handle, started)),
+        Ok(Err(e)) => {
+            let _ = handle.join();
+            Err(DaemonError::Setup(e))
+        }
+        Err(_) => {
+            let _ = handle.join();
+            Err(DaemonError::Setup(
+                "the loop thread ended during set-up".into(),
+            ))
+        }
+    }?;
+    Ok((started.0, started.1, relay_thread))
+}
+
+type ActiveRequest =
+    iceoryx2::active_request::ActiveRequest<ipc::Service, ControlRequest, (), ControlResponse, ()>;
+
+struct InFlight {
+    request: ActiveRequest,
+    client_seq: u64,
+    loop_seq: u64,
+    deadline: Instant,
+}
+
+/// Serves the control service: at most one command in flight to the loop, so the
+/// loop's `last_command_seq/result` always belongs to it.
+struct Control {
+    server: Option<ergo_ipc::ControlServer>,
+    sender: CommandSender,
+    next_seq: u64,
+    waiting: VecDeque<(ActiveRequest, u64, LoopCommand)>,
+    in_flight: Option<InFlight>,
+}
+
+impl Control {
+    fn answer(req: &ActiveRequest, seq: u64, result: CommandResult, shared: &LoopShared) {
+        let _ = req.send_copy(supervisor::response(seq, result, &shared.status()));
+    }
+
+    /// Queues a command of the daemon itself (autostart, shutdown).
+    fn internal(&mut self, cmd: LoopCommand) -> Result<u64, CommandResult> {
+        self.next_seq += 1;
+        self.sender.send(self.next_seq, cmd).map(|_| self.next_seq)
+    }
+
+    fn poll(&mut self, shared: &LoopShared, shutting_down: bool) {
+        if let Some(server) = &self.server {
+            for _ in 0..16 {
+                let req = match server.receive() {
+                    Ok(Some(r)) => r,
+                    _ => break,
+                };
+                let payload = *req.payload();
+                match supervisor::decide(&payload, shutting_down) {
+                    Decision::Answer(result) => Self::answer(&req, payload.seq, result, shared),
+                    Decision::Forward(cmd) => {
+                        if self.waiting.len() >= 8 {
+                            Self::answer(&req, payload.seq, CommandResult::QueueFull, shared);
+                        } else {
+                            tracing::info!(command = ?cmd, seq = payload.seq, "control request");
+                            self.waiting.push_back((req, payload.seq, cmd));
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(f) = &self.in_flight {
+            let st = shared.status();
+            if st.last_command_seq == f.loop_seq {
+                let result = st.last_command_result;
+                tracing::info!(
+                    seq = f.client_seq,
+                    result = result.name(),
+                    "control request done"
+                );
+                Self::answer(&f.request, f.client_seq, result, shared);
+                self.in_flight = None;
+            } else if Instant::now() > f.deadline {
+                Self::answer(&f.request, f.client_seq, CommandResult::Timeout, shared);
+                self.in_flight = None;
+            }
+        }
+        if self.in_flight.is_none() {
+            if let Some((request, client_seq, cmd)) = self.waiting.pop_front() {
+                match self.internal(cmd) {
+                    Ok(loop_seq) => {
+                        self.in_flight = Some(InFlight {
+                            request,
+                            client_seq,
+                            loop_seq,
+                            deadline: Instant::now() + COMMAND_TIMEOUT,
+                        })
+                    }
+                    Err(r) => Self::answer(&request, client_seq, r, shared),
+                }
+            }
+        }
+    }
+}
+
+fn notify(states: &[sd_notify::NotifyState]) {
+    if let Err(e) = sd_notify::notify(states) {
+        tracing::debug!("sd_notify failed: {e}");
+    }
+}
+
+/// Runs the daemon until a termination signal. `Ok` = orderly stop (exit 0).
+pub fn run(src: &ConfigSource) -> Result<(), DaemonError> {
+    let cfg = check(src)?;
+    ergo_ipc::quiet_iceoryx2_logs();
+    tracing::info!(
+        config = %src.path.display(),
+        rate_hz = cfg.loop_.rate.hz(),
+        bus_load_pct = format!("{:.1}", cfg.bus_load * 100.0),
+        "ergod starting"
+    );
+    for d in cfg
+        .defaults_used
+        .iter()
+        .chain(loop_defaults_used(&cfg).iter())
+    {
+        tracing::info!("default used: {d}");
+    }
+
+    let term = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, Arc::clone(&term))
+            .map_err(|e| DaemonError::Setup(format!("cannot install the signal handler: {e}")))?;
+    }
+
+    // Supervisor side of iceoryx2 first: its node cleans up what a crashed ergod left.
+    let (node, cleaned) =
+        ergo_ipc::create_node("ergod").map_err(|e| DaemonError::Setup(e.to_string()))?;
+    if cleaned > 0 {
+        tracing::warn!(
+            nodes = cleaned,
+            "removed stale iceoryx2 resources of dead nodes"
+        );
+    }
+    let server = ergo_ipc::control_server(&node, &cfg.telemetry.control_service)
+        .map_err(|e| DaemonError::Setup(e.to_string()))?;
+
+    let (sender, commands) = command_queue(16);
+    let extras = Arc::new(LoopExtras::default());
+    let (handle, started, relay_thread) = spawn_loop(&cfg, commands, Arc::clone(&extras))?;
+    for w in &started.warnings {
+        tracing::warn!("{w}");
+    }
+    let shared = started.shared;
+    tracing::info!(
+        telemetry = %cfg.telemetry.service,
+        control = %cfg.telemetry.control_service,
+        "loop thread running; waiting for the rollers"
+    );
+
+    let mut control = Control {
+        server: Some(server),
+        sender,
+        next_seq: 0,
+        waiting: VecDeque::new(),
+        in_flight: None,
+    };
+    let watchdog = sd_notify::watchdog_enabled();
+    let mut gate = WatchdogGate::new(watchdog.map(|w| w / 2).unwrap_or(Duration::MAX));
+    let mut reporter = Reporter::default();
+    let t0 = Instant::now();
+    let mut ready_sent = false;
+    let autostart = matches!(
+        cfg.hardware,
+        HardwareConfig::Sim {
+            autostart: true,
+            ..
+        }
+    );
+    let mut autostart_done = false;
+    let mut stop_deadline: Option<Instant> = None;
+    let mut at_rest_since: Option<u64> = None;
+    let mut result = Ok(());
+
+    loop {
+        std::thread::sleep(TICK);
+        let now_ns = t0.elapsed().as_nanos() as u64;
+        let st = shared.status();
+        let pub_failures = extras.publisher.failures.load(Ordering::Relaxed);
+        if reporter.report(now_ns, &st, pub_failures) {
+            notify(&[sd_notify::NotifyState::Status(&supervisor::status_line(
+                &st,
+            ))]);
+        }
+        if !ready_sent && supervisor::rollers_answered(st.state) {
+            ready_sent = true;
+            tracing::info!(cycle = st.cycle, "rollers answered and calibrated: READY");
+            notify(&[sd_notify::NotifyState::Ready]);
+        }
+        if autostart && !autostart_done && st.state == LoopState::Ready && stop_deadline.is_none() {
+            autostart_done = true;
+            match control.internal(LoopCommand::Start) {
+                Ok(_) => tracing::info!("autostart: Ready -> Running"),
+                Err(r) => tracing::warn!("autostart refused: {}", r.name()),
+            }
+        }
+        if watchdog.is_some() && gate.poll(now_ns, st.cycle, st.fault_flags) {
+            notify(&[sd_notify::NotifyState::Watchdog]);
+        }
+        control.poll(&shared, stop_deadline.is_some());
+
+        if handle.is_finished() {
+            result = Err(DaemonError::Runtime(
+                "the loop thread ended unexpectedly".into(),
+            ));
+            break;
+        }
+
+        if term.load(Ordering::Relaxed) {
+            match stop_deadline {
+                None => {
+                    term.store(false, Ordering::Relaxed);
+                    tracing::info!(state = st.state.name(), "termination requested: safe stop");
+                    notify(&[
+                        sd_notify::NotifyState::Stopping,
+                        sd_notify::NotifyState::Status("stopping: ramp to zero"),
+                    ]);
+                    if matches!(st.state, LoopState::Running | LoopState::SafeStop) {
+                        if let Err(r) = control.internal(LoopCommand::Stop) {
+                            tracing::error!("stop command refused: {}", r.name());
+                        }
+                    }
+                    let ramp_s =
+                        cfg.safety.max_wheel_speed_rad_s / cfg.safety.safe_stop_decel_rad_s2;
+                    stop_deadline =
+                        Some(Instant::now() + Duration::from_secs_f64(ramp_s * 1.5 + 2.0));
+                }
+                Some(_) => {
+                    tracing::warn!(
+                        "second termination request: leaving without waiting for the ramp"
+                    );
+                    result = Err(DaemonError::Runtime(
+                        "stopped before the rollers were at rest".into(),
+                    ));
+                    break;
+                }
+            }
+        }
+        if let Some(deadline) = stop_deadline {
+            let moving = matches!(st.state, LoopState::Running | LoopState::SafeStop);
+            if moving {
+                at_rest_since = None;
+                // A Stop that raced with a Start (autostart, a client) is repeated.
+                if st.state == LoopState::Running && control.in_flight.is_none() {
+                    let _ = control.internal(LoopCommand::Stop);
+                }
+            } else {
+                let since = *at_rest_since.get_or_insert(st.cycle);
+                // A few cycles at rest so zero commands went out before we leave.
+                if st.cycle >= since + 20 {
+                    tracing::info!(state = st.state.name(), cycle = st.cycle, "rollers at rest");
+                    break;
+                }
+            }
+            if Instant::now() > deadline {
+                result = Err(DaemonError::Runtime(format!(
+                    "the safe-stop ramp did not finish in time (state {})",
+                    st.state.name()
+                )));
+                break;
+            }
+        }
+    }
+
+    shared.request_exit();
+    let _ = handle.join();
+    // The loop thread dropped its end of the relay: the telemetry thread drains and ends.
+    if let Some(h) = relay_thread {
+        let _ = h.join();
+    }
+    let st = shared.status();
+    let wake = shared.wake_latency.snapshot();
+    let compute = shared.compute_time.snapshot();
+    tracing::info!(
+        cycles = st.cycle,
+        missed_deadlines = st.missed_deadlines,
+        faults = %supervisor::fault_names(st.fault_flags),
+        wake_p99_us = wake.quantile(0.99) as f64 / 1000.0,
+        wake_max_us = wake.max as f64 / 1000.0,
+        compute_p99_us = compute.quantile(0.99) as f64 / 1000.0,
+        telemetry_sent = extras.publisher.sent.load(Ordering::Relaxed),
+        telemetry_failures = extras.publisher.failures.load(Ordering::Relaxed),
+        telemetry_relay_dropped = extras.publisher.relay_dropped.load(Ordering::Relaxed),
+        loop_allocations_after_first_cycle =
+            extras.allocations_after_first_cycle.load(Ordering::Relaxed),
+        "ergod stopped"
+    );
+    drop(control);
+    drop(node);
+    result
+}

@@ -1,0 +1,304 @@
+//! The supervisor: the daemon's non-real-time side. It runs on the main thread every
+//! [`TICK`], reads the loop's atomics ([`LoopShared`]), and
+//!
+//! * pings the systemd watchdog only while the cycle counter advances and no fault is
+//!   latched ([`WatchdogGate`]); sends READY=1 once the rollers answered and STATUS=
+//!   lines on every state change (sd-notify allocates and opens a socket per call,
+//!   which is why this never happens on the loop thread);
+//! * logs what the loop only counts: state changes, newly latched faults, missed
+//!   deadlines (at most once a second), telemetry publish failures;
+//! * serves the iceoryx2 control service, validates each request and forwards it to the
+//!   loop's command queue ([`decide`]), answering when the loop confirmed it.
+
+use std::time::Duration;
+
+use ergo_model::{ChairDynamics, MIN_STABLE_MASS_KG, MIN_STABLE_YAW_INERTIA_KG_M2};
+use ergo_rt_loop::{LoopCommand, LoopStatus};
+use ergo_telemetry::{
+    fault, CommandKind, CommandResult, ControlRequest, ControlResponse, LoopState, VERSION,
+};
+
+/// Supervisor period.
+pub const TICK: Duration = Duration::from_millis(5);
+/// How long a forwarded command may wait for the loop's confirmation.
+pub const COMMAND_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// Decides when to send `WATCHDOG=1`: at most every `interval`, and only if the
+/// loop's cycle counter advanced since the previous ping and no fault is latched.
+#[derive(Debug, Clone)]
+pub struct WatchdogGate {
+    interval_ns: u64,
+    last_ping_ns: Option<u64>,
+    cycle_at_last_ping: Option<u64>,
+}
+
+impl WatchdogGate {
+    /// A gate pinging every `interval` (use half of systemd's `WATCHDOG_USEC`).
+    pub fn new(interval: Duration) -> Self {
+        WatchdogGate {
+            interval_ns: interval.as_nanos() as u64,
+            last_ping_ns: None,
+            cycle_at_last_ping: None,
+        }
+    }
+
+    /// Whether to ping now, given the supervisor clock, the loop's cycle counter and
+    /// its latched fault bits.
+    pub fn poll(&mut self, now_ns: u64, cycle: u64, fault_flags: u64) -> bool {
+        if fault_flags != 0 {
+            return false;
+        }
+        if let Some(last) = self.last_ping_ns {
+            if now_ns.saturating_sub(last) < self.interval_ns {
+                return false;
+            }
+        }
+        if self.cycle_at_last_ping.is_some_and(|c| cycle <= c) {
+            return false;
+        }
+        self.last_ping_ns = Some(now_ns);
+        self.cycle_at_last_ping = Some(cycle);
+        true
+    }
+}
+
+/// What to do with a control request.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Decision {
+    /// Answer at once with this result (status, or a refused request).
+    Answer(CommandResult),
+    /// Queue this command for the loop and answer with its result.
+    Forward(LoopCommand),
+}
+
+/// Validates a control request like any other input: version, kind, and for
+/// SetDynamics finite, positive values above the haptic stability limits. Only
+/// Status is answered without the loop; state rules (dynamics only in Ready) are the
+/// loop's, which sees the state at the cycle the command is applied.
+pub fn decide(req: &ControlRequest, shutting_down: bool) -> Decision {
+    if req.version != VERSION {
+        return Decision::Answer(CommandResult::VersionMismatch);
+    }
+    let Some(kind) = CommandKind::from_code(req.kind) else {
+        return Decision::Answer(CommandResult::UnknownCommand);
+    };
+    if shutting_down && kind != CommandKind::Status {
+        return Decision::Answer(CommandResult::WrongState);
+    }
+    match kind {
+        CommandKind::Status => Decision::Answer(CommandResult::Ok),
+        CommandKind::Start => Decision::Forward(LoopCommand::Start),
+        CommandKind::Stop => Decision::Forward(LoopCommand::Stop),
+        CommandKind::ResetFault => Decision::Forward(LoopCommand::ResetFault),
+        CommandKind::SetDynamics => {
+            match ChairDynamics::new(req.mass_kg, req.yaw_inertia_kg_m2, req.rolling_resistance_n) {
+                Ok(d)
+                    if d.mass() >= MIN_STABLE_MASS_KG
+                        && d.yaw_inertia() >= MIN_STABLE_YAW_INERTIA_KG_M2 =>
+                {
+                    Decision::Forward(LoopCommand::SetDynamics(d))
+                }
+                _ => Decision::Answer(CommandResult::InvalidParameters),
+            }
+        }
+    }
+}
+
+/// The response to a request, from the loop status and a result.
+pub fn response(seq: u64, result: CommandResult, st: &LoopStatus) -> ControlResponse {
+    ControlResponse {
+        version: VERSION,
+        result: result.code(),
+        seq,
+        cycle: st.cycle,
+        fault_flags: st.fault_flags,
+        state: st.state.code(),
+        first_fault: st.first_fault,
+    }
+}
+
+/// Names of the set bits of a fault mask, `none` if empty.
+pub fn fault_names(flags: u64) -> String {
+    if flags == 0 {
+        return "none".into();
+    }
+    (0..64)
+        .filter(|b| flags & (1u64 << b) != 0)
+        .map(|b| fault::name(b))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// The systemd STATUS= line for a loop status.
+pub fn status_line(st: &LoopStatus) -> String {
+    let mut s = format!("{}; cycle {}", st.state.name(), st.cycle);
+    if st.fault_flags != 0 {
+        s.push_str(&format!("; faults {}", fault_names(st.fault_flags)));
+        if st.first_fault > 0 {
+            s.push_str(&format!(" (first {})", fault::name(st.first_fault - 1)));
+        }
+    }
+    if st.missed_deadlines > 0 {
+        s.push_str(&format!("; missed deadlines {}", st.missed_deadlines));
+    }
+    s
+}
+
+/// Whether the rollers have answered (READY=1 is due): the loop reached Ready or
+/// anything after it.
+pub fn rollers_answered(state: LoopState) -> bool {
+    matches!(
+        state,
+        LoopState::Ready | LoopState::Running | LoopState::SafeStop
+    )
+}
+
+/// Rate-limited reporting of what the loop counted.
+#[derive(Debug, Default)]
+pub struct Reporter {
+    last_state: Option<LoopState>,
+    last_faults: u64,
+    last_missed: u64,
+    last_missed_report_ns: Option<u64>,
+    last_pub_failures: u64,
+}
+
+impl Reporter {
+    /// Compares with the previous tick and logs differences. Returns true when the
+    /// state changed (a STATUS= line is due).
+    pub fn report(&mut self, now_ns: u64, st: &LoopStatus, pub_failures: u64) -> bool {
+        let changed = self.last_state != Some(st.state);
+        if changed {
+            tracing::info!(
+                state = st.state.name(),
+                cycle = st.cycle,
+                "loop state {}",
+                st.state.name()
+            );
+            self.last_state = Some(st.state);
+        }
+        let new_faults = st.fault_flags & !self.last_faults;
+        if new_faults != 0 {
+            tracing::error!(
+                faults = %fault_names(new_faults),
+                first = if st.first_fault > 0 { fault::name(st.first_fault - 1) } else { "-" },
+                cycle = st.cycle,
+                "fault latched: {}",
+                fault_names(new_faults)
+            );
+        }
+        if st.fault_flags == 0 && self.last_faults != 0 {
+            tracing::info!(cycle = st.cycle, "faults cleared by reset");
+        }
+        self.last_faults = st.fault_flags;
+        let due = self
+            .last_missed_report_ns
+            .is_none_or(|t| now_ns.saturating_sub(t) >= 1_000_000_000);
+        if st.missed_deadlines > self.last_missed && due {
+            tracing::warn!(
+                missed = st.missed_deadlines - self.last_missed,
+                total = st.missed_deadlines,
+                "missed deadlines (skipped periods) since the last report"
+            );
+            self.last_missed = st.missed_deadlines;
+            self.last_missed_report_ns = Some(now_ns);
+        }
+        if pub_failures > self.last_pub_failures {
+            tracing::warn!(
+                failures = pub_failures - self.last_pub_failures,
+                total = pub_failures,
+                "telemetry samples could not be published"
+            );
+            self.last_pub_failures = pub_failures;
+        }
+        changed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn watchdog_pings_only_while_cycles_advance_and_no_fault() {
+        let mut g = WatchdogGate::new(Duration::from_millis(100));
+        assert!(g.poll(0, 10, 0));
+        // Too early.
+        assert!(!g.poll(50 * MS, 60, 0));
+        // Due, cycles advanced.
+        assert!(g.poll(100 * MS, 110, 0));
+        // Due, but the loop is stuck.
+        assert!(!g.poll(300 * MS, 110, 0));
+        assert!(!g.poll(400 * MS, 110, 0));
+        // Due and advancing, but a fault is latched.
+        assert!(!g.poll(500 * MS, 600, fault::STATUS_STALE));
+        // Fault reset: pings again.
+        assert!(g.poll(600 * MS, 700, 0));
+    }
+
+    #[test]
+    fn requests_are_validated() {
+        let d = |r: ControlRequest| decide(&r, false);
+        assert_eq!(
+            d(ControlRequest::new(CommandKind::Status, 1)),
+            Decision::Answer(CommandResult::Ok)
+        );
+        assert_eq!(
+            d(ControlRequest::new(CommandKind::Start, 1)),
+            Decision::Forward(LoopCommand::Start)
+        );
+        let mut bad = ControlRequest::new(CommandKind::Start, 1);
+        bad.version = 99;
+        assert_eq!(d(bad), Decision::Answer(CommandResult::VersionMismatch));
+        bad.version = VERSION;
+        bad.kind = 42;
+        assert_eq!(d(bad), Decision::Answer(CommandResult::UnknownCommand));
+        assert!(matches!(
+            d(ControlRequest::set_dynamics(2, 99.0, 7.05, 14.0)),
+            Decision::Forward(LoopCommand::SetDynamics(_))
+        ));
+        for (m, i, f) in [
+            (17.9, 7.0, 14.0),
+            (99.0, 0.9, 14.0),
+            (f64::NAN, 7.0, 14.0),
+            (99.0, 7.0, -1.0),
+            (99.0, f64::INFINITY, 14.0),
+        ] {
+            assert_eq!(
+                d(ControlRequest::set_dynamics(3, m, i, f)),
+                Decision::Answer(CommandResult::InvalidParameters),
+                "{m} {i} {f}"
+            );
+        }
+        assert_eq!(
+            decide(&ControlRequest::new(CommandKind::Start, 1), true),
+            Decision::Answer(CommandResult::WrongState)
+        );
+        assert_eq!(
+            decide(&ControlRequest::new(CommandKind::Status, 1), true),
+            Decision::Answer(CommandResult::Ok)
+        );
+    }
+
+    #[test]
+    fn status_lines_and_fault_names() {
+        let st = LoopStatus {
+            cycle: 1234,
+            state: LoopState::Fault,
+            fault_flags: fault::STATUS_STALE | fault::OVERSPEED,
+            first_fault: 1,
+            last_command_seq: 0,
+            last_command_result: CommandResult::None,
+            missed_deadlines: 3,
+        };
+        assert_eq!(
+            status_line(&st),
+            "fault; cycle 1234; faults status-stale,overspeed (first status-stale); missed deadlines 3"
+        );
+        assert_eq!(fault_names(0), "none");
+        assert!(!rollers_answered(LoopState::WaitingForRollers));
+        assert!(rollers_answered(LoopState::Ready));
+    }
+}

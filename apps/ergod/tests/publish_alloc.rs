@@ -1,0 +1,149 @@
+//! The telemetry path allocates nothing on the loop thread after start-up, and every
+//! sample reaches an iceoryx2 subscriber in order.
+//!
+//! The loop thread only copies samples into the relay ring ([`TelemetryRelay`]); the
+//! `ergod-telemetry` thread does the iceoryx2 loan/send, because iceoryx2 0.10 makes
+//! one heap allocation per `loan_uninit` (measured below and printed).
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use ergo_rt_loop::alloc_count::{thread_allocations, CountingAlloc};
+use ergo_rt_loop::TelemetrySink;
+use ergo_telemetry::TelemetrySample;
+use ergod::ipc;
+
+#[global_allocator]
+static A: CountingAlloc = CountingAlloc;
+
+fn service(tag: &str) -> String {
+    format!("ergod-test/{tag}-{}", std::process::id())
+}
+
+#[test]
+fn relay_sink_allocates_nothing_over_100k_samples() {
+    let stats = Arc::new(ipc::PublisherStats::default());
+    let (mut relay, mut rx) = ipc::relay(Arc::clone(&stats));
+    // A consumer on another thread, like the telemetry thread.
+    let drain = std::thread::spawn(move || {
+        let mut n = 0u64;
+        let mut last = None;
+        loop {
+            match rx.pop() {
+                Ok(s) => {
+                    if let Some(l) = last {
+                        assert_eq!(s.cycle, l + 1, "samples out of order");
+                    }
+                    last = Some(s.cycle);
+                    n += 1;
+                }
+                Err(_) if rx.is_abandoned() => break,
+                Err(_) => std::thread::yield_now(),
+            }
+        }
+        n
+    });
+    let mut s = TelemetrySample::EMPTY;
+    relay.publish(&s); // first use
+    let before = thread_allocations();
+    for c in 1..=100_000u64 {
+        s.cycle = c;
+        relay.publish(&s);
+        if c % 2048 == 0 {
+            // Give the consumer time so the ring does not overflow in this test.
+            while stats
+                .relay_dropped
+                .load(std::sync::atomic::Ordering::Relaxed)
+                == 0
+                && drain.is_finished()
+            {}
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    let allocs = thread_allocations() - before;
+    drop(relay);
+    let received = drain.join().unwrap();
+    assert_eq!(allocs, 0, "relay publish allocated {allocs} times");
+    let dropped = stats
+        .relay_dropped
+        .load(std::sync::atomic::Ordering::Relaxed);
+    assert_eq!(received + dropped, 100_001);
+}
+
+#[test]
+fn relay_thread_delivers_every_sample_to_a_subscriber() {
+    let svc = service("relay");
+    let stats = Arc::new(ipc::PublisherStats::default());
+    let (mut relay, rx) = ipc::relay(Arc::clone(&stats));
+    let handle = ipc::spawn_relay_thread(
+        svc.clone(),
+        rx,
+        Arc::clone(&stats),
+        Duration::from_micros(200),
+    )
+    .unwrap();
+    let (node, _) = ipc::create_node("relay-test-sub").unwrap();
+    let sub = ipc::telemetry_subscriber(&node, &svc, ipc::TELEMETRY_MAX_BUFFER).unwrap();
+    // Let the publisher see the subscriber before the first sample.
+    std::thread::sleep(Duration::from_millis(50));
+    let mut s = TelemetrySample::EMPTY;
+    let total = 3000u64;
+    let mut got = Vec::new();
+    for c in 0..total {
+        s.cycle = c;
+        s.wheel_speed_rad_s = [c as f64 * 0.001, -(c as f64) * 0.001];
+        relay.publish(&s);
+        if c % 500 == 0 {
+            while let Ok(Some(x)) = sub.receive() {
+                got.push(*x);
+            }
+        }
+    }
+    drop(relay);
+    handle.join().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while (got.len() as u64) < total && Instant::now() < deadline {
+        while let Ok(Some(x)) = sub.receive() {
+            got.push(*x);
+        }
+    }
+    assert_eq!(got.len() as u64, total);
+    for (i, x) in got.iter().enumerate() {
+        assert_eq!(x.cycle, i as u64);
+        assert_eq!(x.wheel_speed_rad_s[1], -(i as f64) * 0.001);
+    }
+    assert_eq!(stats.sent.load(std::sync::atomic::Ordering::Relaxed), total);
+    assert_eq!(stats.failures.load(std::sync::atomic::Ordering::Relaxed), 0);
+}
+
+#[test]
+fn direct_iceoryx2_publish_delivers_and_its_allocations_are_measured() {
+    let svc = service("direct");
+    let stats = Arc::new(ipc::PublisherStats::default());
+    let mut publisher =
+        ipc::TelemetryPublisher::new("direct-pub", &svc, Arc::clone(&stats)).unwrap();
+    let (node, _) = ipc::create_node("direct-sub").unwrap();
+    let sub = ipc::telemetry_subscriber(&node, &svc, 64).unwrap();
+    publisher.update_connections();
+    let mut s = TelemetrySample::EMPTY;
+    for c in 0..10 {
+        s.cycle = c;
+        publisher.publish(&s);
+    }
+    let before = thread_allocations();
+    for c in 10..1010 {
+        s.cycle = c;
+        publisher.publish(&s);
+    }
+    let per_sample = (thread_allocations() - before) as f64 / 1000.0;
+    // For the record (docs/architecture.md): iceoryx2 0.10 allocates per loan, which
+    // is why the loop thread never calls this.
+    eprintln!("iceoryx2 0.10 loan_uninit+send: {per_sample} allocations per sample");
+    let mut last = None;
+    while let Ok(Some(x)) = sub.receive() {
+        last = Some(x.cycle);
+    }
+    // Safe overflow: the 64-sample buffer kept the newest samples.
+    assert_eq!(last, Some(1009));
+    assert_eq!(stats.sent.load(std::sync::atomic::Ordering::Relaxed), 1010);
+}
