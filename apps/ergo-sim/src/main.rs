@@ -90,7 +90,7 @@ fn status_line<T: ergo_drivers::CanTransport>(
     let inj = e.injection_counters();
     let r = e.side(Side::Right);
     let l = e.side(Side::Left);
-    let opt = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x:.4}"));
+    let opt = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x:.6}"));
     format!(
         "ergo-sim: {tag} t={:.3} bus_load={:.1}% bus_load_mean={:.1}% max_tx_wait_us={:.0} \
          rx={} accepted={} commands={} rejected={} crc={} length={} range={} repeated={} \

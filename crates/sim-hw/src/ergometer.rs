@@ -230,7 +230,8 @@ const MAX_RX_PER_SUBSTEP: usize = 64;
 /// Step it in simulated time with [`Ergometer::step`] (lockstep with a controller, or
 /// paced by [`crate::realtime::run`]). Every substep: take received frames, run the user,
 /// the drive firmware and the physics, and at the configured instants send the status
-/// frames, heartbeats and fault reports. No allocation after construction.
+/// frames, heartbeats and fault reports. No allocation after construction. The
+/// user's scenario clock starts when both drives are first enabled (the session starts).
 pub struct Ergometer<T: CanTransport> {
     cfg: ErgometerConfig,
     link: FaultyTransport<T>,
@@ -255,6 +256,7 @@ pub struct Ergometer<T: CanTransport> {
     frozen: bool,
     moment_extra_nm: [f64; 2],
     moment_saturate: [bool; 2],
+    user_t0_ns: Option<u64>,
 }
 
 impl<T: CanTransport> core::fmt::Debug for Ergometer<T> {
@@ -311,6 +313,7 @@ impl<T: CanTransport> Ergometer<T> {
             frozen: false,
             moment_extra_nm: [0.0; 2],
             moment_saturate: [false; 2],
+            user_t0_ns: None,
             cfg,
         })
     }
@@ -367,6 +370,11 @@ impl<T: CanTransport> Ergometer<T> {
                 self.faults.push((*i, false));
             }
         }
+    }
+    /// Simulated time at which the user's scenario started (both drives first
+    /// enabled), s.
+    pub fn scenario_start_s(&self) -> Option<f64> {
+        self.user_t0_ns.map(|t| t as f64 * 1e-9)
     }
     /// Whether the simulator is currently frozen by an injected fault.
     pub fn frozen(&self) -> bool {
@@ -487,8 +495,19 @@ impl<T: CanTransport> Ergometer<T> {
             }
         }
         let dt = self.sub_ns as f64 * 1e-9;
-        let t_s = self.now_ns as f64 * 1e-9;
-        let m = self.user.moments(t_s, self.speeds(), dt);
+        // The user waits until both drives are first enabled (the session starts):
+        // scenario time 0 is that instant.
+        if self.user_t0_ns.is_none() && self.drives.iter().all(|d| d.state() == DriveState::Enabled)
+        {
+            self.user_t0_ns = Some(self.now_ns);
+        }
+        let m = match self.user_t0_ns {
+            Some(t0) => {
+                let t_s = (self.now_ns - t0) as f64 * 1e-9;
+                self.user.moments(t_s, self.speeds(), dt)
+            }
+            None => [0.0, 0.0],
+        };
         let end_ns = self.now_ns + self.sub_ns;
         for ((r, d), &moment) in self
             .rollers
