@@ -53,9 +53,13 @@ else
 fi
 
 if [ "${HIL_KEEP_VM:-0}" = 1 ]; then
-    echo "HIL-VM kept for debugging: scenarios in /hil/repo/tests/hil/scenarios, results in $HIL_RESULTS_ROOT,"
-    echo "HIL-VM binaries on PATH. 'poweroff -f' (or Ctrl-A x) ends the VM."
-    setsid cttyhack sh -l
+    echo "HIL-VM kept for debugging: scenarios in $HIL_SCENARIO_DIR, results in $HIL_RESULTS_ROOT,"
+    echo "HIL-VM binaries on PATH. Rerun one scenario (fresh vcan): HIL_ONLY=NAME hil_run_all"
+    echo "HIL-VM 'poweroff -f' (or Ctrl-A x) ends the VM."
+    export HIL_MODE HIL_IFACE HIL_SCENARIO_DIR HIL_RESULTS_ROOT HIL_DEFAULT_TIMEOUT HIL_LIB HIL_REPO \
+        HIL_BIN HIL_SLOWDOWN HIL_DATA HIL_VERBOSE
+    export ENV=/hil/repo/tests/hil/lib/runner.sh
+    setsid cttyhack sh -i
 fi
 poweroff -f
 sleep 60

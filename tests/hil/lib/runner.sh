@@ -57,7 +57,7 @@ hil__selected() {
 
 # Kill everything a finished scenario left behind.
 hil__reap() {
-    kill -KILL -- "-$1" 2>/dev/null
+    kill -KILL "-$1" 2>/dev/null
     if [ "$HIL_MODE" = vm ]; then
         # In the VM nothing else runs: from PID 1, kill -1 reaches every
         # process but init itself (also ones that setsid'd away).
@@ -89,15 +89,25 @@ hil_run_one() {
         (
             cd "$_out" || exit 1
             export HIL_OUT="$_out" HIL_SCENARIO="$_name" HIL_TIMEOUT="$_to"
+            # setsid forks (and its parent returns at once) when the caller already
+            # leads a process group, as under an interactive shell's job control:
+            # then the scenario already has its own group and runs directly.
+            read -r _self _comm _st _ppid _pgrp _rest </proc/self/stat
+            if [ "$_self" = "$_pgrp" ]; then
+                exec "$_scn"
+            fi
             exec setsid "$_scn"
         ) >>"$_out/output.log" 2>&1 </dev/null &
         _pid=$!
-        setsid sh -c 'sleep "$1"; touch "$2"; kill -TERM -- "-$3" 2>/dev/null; sleep 5; kill -KILL -- "-$3" 2>/dev/null' \
+        setsid sh -c 'sleep "$1"; touch "$2"; kill -TERM "-$3" 2>/dev/null; sleep 5; kill -KILL "-$3" 2>/dev/null' \
             hil-watchdog "$_to" "$_out/.timed-out" "$_pid" </dev/null >/dev/null 2>&1 &
         _wd=$!
         wait "$_pid"
         _rc=$?
-        kill -KILL -- "-$_wd" 2>/dev/null
+        # The group kill misses if the watchdog has not reached setsid yet (a very
+        # fast scenario): then the pid kill gets it.
+        kill -KILL "-$_wd" 2>/dev/null
+        kill -KILL "$_wd" 2>/dev/null
         wait "$_wd" 2>/dev/null
         if [ -e "$_out/.timed-out" ]; then
             rm -f "$_out/.timed-out"

@@ -590,6 +590,60 @@ fn build(id: u32, ext: bool, fd: bool, brs: bool, payload: &[u8]) -> Result<CanF
     Ok(f)
 }
 
+/// The message's fields as a JSON object (raw wire values, Rust field names), for the
+/// host-side DBC check (`tests/hil/scenarios/frames-roundtrip.host`).
+fn message_json(m: &Message) -> String {
+    let side = |s: Side| match s {
+        Side::Right => "right",
+        Side::Left => "left",
+    };
+    let body = match m {
+        Message::RollerStatus(x) => format!(
+            r#""side":"{}","encoder_count":{},"moment_raw":{},"state":{}"#,
+            side(x.side),
+            x.encoder_count,
+            x.moment_raw,
+            x.state as u8
+        ),
+        Message::VelocityCommand(x) => {
+            format!(r#""right_raw":{},"left_raw":{}"#, x.right_raw, x.left_raw)
+        }
+        Message::DriveControl(x) => format!(r#""right":{},"left":{}"#, x.right.0, x.left.0),
+        Message::DriveConfig(x) => format!(
+            r#""watchdog_ms":{},"quick_stop_decel_raw":{},"velocity_limit_raw":{},"apply_right":{},"apply_left":{}"#,
+            x.watchdog_ms,
+            x.quick_stop_decel_raw,
+            x.velocity_limit_raw,
+            x.apply_right,
+            x.apply_left
+        ),
+        Message::HostHeartbeat(x) => format!(r#""state":{}"#, x.state as u8),
+        Message::DriveHeartbeat(x) => format!(
+            r#""side":"{}","state":{},"rx_rejected":{}"#,
+            side(x.side),
+            x.state as u8,
+            x.rx_rejected
+        ),
+        Message::FaultReport(x) => format!(
+            r#""side":"{}","code":{},"flags":{},"state":{},"rx_rejected":{}"#,
+            side(x.side),
+            x.code.0,
+            x.flags.0,
+            x.state as u8,
+            x.rx_rejected
+        ),
+    };
+    format!(
+        r#"{{"type":"{}",{body},"alive":{}}}"#,
+        variant_name(m),
+        m.alive().get()
+    )
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02X}")).collect()
+}
+
 // --- transport glue --------------------------------------------------------------
 
 /// One process's end of the bus: the drivers crate's non-blocking SocketCAN transport
@@ -909,11 +963,13 @@ fn main() -> ExitCode {
     let mut iface = String::from("vcan0");
     let mut peer = false;
     let mut list = false;
+    let mut list_json = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--peer" => peer = true,
             "--list" => list = true,
+            "--expect-json" => list_json = true,
             "--iface" => match args.next() {
                 Some(v) => iface = v,
                 None => {
@@ -922,14 +978,37 @@ fn main() -> ExitCode {
                 }
             },
             "-h" | "--help" => {
-                println!("usage: hil-frames [--iface IFACE] [--list]");
+                println!("usage: hil-frames [--iface IFACE] [--list | --expect-json]");
                 return ExitCode::SUCCESS;
             }
             other => {
-                eprintln!("hil-frames: unknown argument '{other}' (usage: hil-frames [--iface IFACE] [--list])");
+                eprintln!("hil-frames: unknown argument '{other}' (usage: hil-frames [--iface IFACE] [--list | --expect-json])");
                 return ExitCode::from(2);
             }
         }
+    }
+    if list_json {
+        // One JSON object per line for every frame the peer must accept.
+        return match cases() {
+            Ok(c) => {
+                for case in &c {
+                    if let Expect::Accept(m) = case.expect {
+                        println!(
+                            r#"{{"id":{},"fd":{},"data":"{}","msg":{}}}"#,
+                            case.frame.id,
+                            case.frame.fd,
+                            hex(case.frame.payload()),
+                            message_json(&m)
+                        );
+                    }
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("hil-frames: {e}");
+                ExitCode::FAILURE
+            }
+        };
     }
     if list {
         return match cases() {
