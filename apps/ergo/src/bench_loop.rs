@@ -1,12 +1,516 @@
-//! `ergo bench loop` (being written).
+//! `ergo bench loop`: the real loop thread (real clock, real-time setup attempted,
+//! non-RT fallback with a warning) on the built-in simulator, then `cyclictest` with
+//! the same period and priority, side by side.
+//!
+//! The simulator runs in lock-step on the loop thread, after each cycle and outside
+//! its measured compute time (`ergo_rt_loop::rt::spawn_with`), like the daemon's
+//! built-in simulator. Allocations are counted on the loop thread after warm-up with
+//! `ergo_rt_loop::alloc_count` (needs the counting allocator installed in the `ergo`
+//! binary; otherwise reported as unavailable).
+
+use std::path::PathBuf;
+use std::process::Command;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use ergo_config::{ConfigSource, DaemonConfig, HardwareConfig};
+use ergo_drivers::{pair, InProcEndpoint};
+use ergo_model::{AnyModel, ChairDynamics, ChairGeometry, ModelKind};
+use ergo_rt_loop::alloc_count;
+use ergo_rt_loop::rt::{self, RtConfig, RunLimit};
+use ergo_rt_loop::{
+    command_queue, fault, ControlLoop, HistogramSnapshot, LoopCommand, LoopConfig, LoopState,
+    NullSink, SafetyLimits,
+};
+use ergo_sim_hw::{Ergometer, ErgometerConfig, FaultScript, Scenario};
 
 use crate::cli_error::CliError;
 
 /// Arguments.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// ergod configuration (`[loop]`, `[safety]`, `[hardware]` scenario...). Without
+    /// it: 2 kHz, priority 80, the project's default limits, the sync-push user.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Cycles to run (after start-up the simulated user pushes).
+    #[arg(long, default_value_t = 200_000)]
+    cycles: u64,
+    /// Override the loop rate (1000 or 2000 Hz).
+    #[arg(long)]
+    rate_hz: Option<u32>,
+    /// Override the SCHED_FIFO priority (1..=99).
+    #[arg(long)]
+    priority: Option<u8>,
+    /// Override the CPU the loop is pinned to.
+    #[arg(long)]
+    core: Option<usize>,
+    /// Skip the cyclictest comparison.
+    #[arg(long)]
+    no_cyclictest: bool,
+    /// Machine-readable output (one JSON object on stdout).
+    #[arg(long)]
+    json: bool,
+}
+
+/// Cycles ignored by the allocation count (start-up: configure, enable, calibrate
+/// and the first cycles Running).
+const WARMUP_AFTER_RUNNING: u64 = 100;
+
+struct Setup {
+    loop_cfg: LoopConfig,
+    rt: RtConfig,
+    model: AnyModel,
+    geometry: ChairGeometry,
+    scenario: Scenario,
+    faults: FaultScript,
+    source: String,
+}
+
+fn default_model() -> (ChairGeometry, ChairDynamics) {
+    (
+        ChairGeometry::new(0.30, 0.55, 0.45, 0.40, 0.05).expect("valid geometry"),
+        ChairDynamics::new(99.0, 7.05, 14.0).expect("valid dynamics"),
+    )
+}
+
+/// The loop's configuration from `ergod`'s validated file (same mapping as ergod).
+fn from_daemon(cfg: &DaemonConfig) -> (LoopConfig, RtConfig) {
+    let s = &cfg.safety;
+    let d = SafetyLimits::default();
+    let lc = LoopConfig {
+        rate_hz: cfg.loop_.rate.hz(),
+        counts_per_wheel_rev: cfg.can.counts_per_wheel_rev,
+        heartbeat_hz: cfg.can.heartbeat_hz,
+        calibration_s: cfg.loop_.calibration_ms as f64 / 1000.0,
+        safety: SafetyLimits {
+            max_wheel_speed_rad_s: s.max_wheel_speed_rad_s,
+            max_accel_rad_s2: s.max_accel_rad_s2,
+            status_timeout_s: s.status_timeout_ms as f64 / 1000.0,
+            safe_stop_decel_rad_s2: s.safe_stop_decel_rad_s2,
+            drive_watchdog_ms: s.drive_watchdog_ms,
+            max_frame_errors_per_s: s.max_frame_errors_per_s,
+            max_missed_deadlines_per_s: s.max_missed_deadlines_per_s,
+            moment_saturation_nm: s.moment_saturation_nm,
+            ..d
+        },
+    };
+    let rt = RtConfig {
+        priority: cfg.loop_.priority,
+        core: cfg.loop_.core,
+        ..RtConfig::default()
+    };
+    (lc, rt)
+}
+
+/// Moves the scripted user's first push after start-up and calibration.
+fn delay_user(sc: &mut Scenario, delay_s: f64) {
+    match sc {
+        Scenario::SyncPush(p) => p.start_s += delay_s,
+        Scenario::Fig3Path(p) => p.push.start_s += delay_s,
+        Scenario::UnilateralPush { start_s, .. } | Scenario::CoastDown { start_s, .. } => {
+            *start_s += delay_s
+        }
+        _ => {}
+    }
+}
+
+fn setup(a: &Args) -> Result<Setup, CliError> {
+    let path = a.config.clone().or_else(|| {
+        let p = PathBuf::from("config/demo.toml");
+        p.exists().then_some(p)
+    });
+    let (mut loop_cfg, mut rt, model, geometry, scenario_name, faults_text, source) = match &path
+    {
+        Some(p) => {
+            let src = ConfigSource::load(p)?;
+            let cfg = src.daemon()?;
+            let (lc, rt) = from_daemon(&cfg);
+            let (scenario, faults) = match &cfg.hardware {
+                HardwareConfig::Sim {
+                    scenario, faults, ..
+                } => (scenario.clone(), faults.clone()),
+                _ => ("sync-push".to_string(), String::new()),
+            };
+            let model = AnyModel::new(cfg.loop_.model, cfg.model.geometry, cfg.model.dynamics);
+            (
+                lc,
+                rt,
+                model,
+                cfg.model.geometry,
+                scenario,
+                faults,
+                p.display().to_string(),
+            )
+        }
+        None => {
+            let (g, d) = default_model();
+            (
+                LoopConfig::default(),
+                RtConfig::default(),
+                AnyModel::new(ModelKind::Wsc, g, d),
+                g,
+                "sync-push".to_string(),
+                String::new(),
+                "built-in defaults".to_string(),
+            )
+        }
+    };
+    if let Some(r) = a.rate_hz {
+        loop_cfg.rate_hz = r;
+    }
+    if let Some(p) = a.priority {
+        rt.priority = p;
+    }
+    if a.core.is_some() {
+        rt.core = a.core;
+    }
+    // A benchmark on a development machine: warn instead of refusing without RT rights.
+    rt.allow_non_rt = true;
+    loop_cfg
+        .validate()
+        .map_err(|e| CliError::usage(format!("{source}: {e}")))?;
+    let mut scenario = Scenario::parse(&scenario_name, false)
+        .map_err(|e| CliError::usage(format!("{source}: hardware.scenario: {e}")))?;
+    delay_user(&mut scenario, loop_cfg.calibration_s + 1.0);
+    let faults = FaultScript::parse(&faults_text)
+        .map_err(|e| CliError::usage(format!("{source}: hardware.faults: {e}")))?;
+    Ok(Setup {
+        loop_cfg,
+        rt,
+        model,
+        geometry,
+        scenario,
+        faults,
+        source,
+    })
+}
+
+/// What the loop run measured.
+struct LoopFigures {
+    compute: HistogramSnapshot,
+    wake: HistogramSnapshot,
+    missed: u64,
+    cycles: u64,
+    allocs: Option<(u64, u64)>,
+    final_state: LoopState,
+    faults: u64,
+    warnings: Vec<String>,
+}
+
+fn run_loop(s: Setup, cycles: u64) -> Result<LoopFigures, CliError> {
+    let rate = s.loop_cfg.rate_hz;
+    let (host, dev) = pair(256);
+    let sim_cfg = ErgometerConfig {
+        status_rate_hz: rate as f64,
+        geometry: s.geometry,
+        ..ErgometerConfig::default()
+    };
+    let mut sim = Ergometer::new(sim_cfg, s.scenario, &s.faults, dev)
+        .map_err(|e| CliError::failure(format!("built-in simulator: {e}")))?;
+    let (mut cmd_tx, cmd_rx) = command_queue(4);
+    let ctl = ControlLoop::new(s.loop_cfg, s.model, host, NullSink, cmd_rx)
+        .map_err(|e| CliError::usage(format!("{}: {e}", s.source)))?;
+    let period = ctl.period_ns();
+
+    let counting = alloc_count::is_installed();
+    // Written by the hook on the loop thread: thread allocations at the end of
+    // warm-up and now, and the cycle the warm-up ended.
+    let marks = Arc::new([AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)]);
+    let m = Arc::clone(&marks);
+    let mut started = false;
+    let mut running_since: Option<u64> = None;
+    let hook = move |ctl: &mut ControlLoop<InProcEndpoint, NullSink>| {
+        sim.step_ns(period);
+        let c = ctl.cycle_count();
+        if !started && ctl.state() == LoopState::Ready {
+            started = cmd_tx.send(1, LoopCommand::Start).is_ok();
+        }
+        if running_since.is_none() && ctl.state() == LoopState::Running {
+            running_since = Some(c);
+        }
+        if running_since.is_some_and(|r| c == r + WARMUP_AFTER_RUNNING) {
+            m[0].store(alloc_count::thread_allocations(), Ordering::Relaxed);
+            m[2].store(c, Ordering::Relaxed);
+        }
+        m[1].store(alloc_count::thread_allocations(), Ordering::Relaxed);
+    };
+    let t = rt::spawn_with(
+        ctl,
+        s.rt,
+        RunLimit {
+            max_cycles: Some(cycles),
+        },
+        hook,
+    )
+    .map_err(|e| CliError::failure(format!("loop thread: {e}")))?;
+    let warnings: Vec<String> = t.warnings.iter().map(|w| w.to_string()).collect();
+    let shared = Arc::clone(t.shared());
+    let ctl = t
+        .join()
+        .map_err(|_| CliError::failure("the loop thread panicked"))?;
+    let warm_end = marks[2].load(Ordering::Relaxed);
+    let allocs = if counting && warm_end > 0 {
+        let n = marks[1].load(Ordering::Relaxed) - marks[0].load(Ordering::Relaxed);
+        Some((n, ctl.cycle_count() - warm_end))
+    } else {
+        None
+    };
+    Ok(LoopFigures {
+        compute: shared.compute_time.snapshot(),
+        wake: shared.wake_latency.snapshot(),
+        missed: shared.status().missed_deadlines,
+        cycles: ctl.cycle_count(),
+        allocs,
+        final_state: ctl.state(),
+        faults: ctl.fault_flags(),
+        warnings,
+    })
+}
+
+/// cyclictest's latency distribution (µs).
+struct Cyclic {
+    p50: u64,
+    p99: u64,
+    p999: u64,
+    max: u64,
+    avg: f64,
+    count: u64,
+}
+
+const CYCLIC_HIST_US: u64 = 100_000;
+
+fn run_cyclictest(
+    period_us: u64,
+    priority: u8,
+    core: Option<usize>,
+    loops: u64,
+) -> Result<Cyclic, String> {
+    let mut cmd = Command::new("cyclictest");
+    cmd.arg("--mlockall")
+        .arg(format!("--priority={priority}"))
+        .arg(format!("--interval={period_us}"))
+        .arg("--distance=0")
+        .arg(format!("--loops={loops}"))
+        .arg("--quiet")
+        .arg(format!("--histogram={CYCLIC_HIST_US}"));
+    if let Some(c) = core {
+        cmd.arg(format!("--affinity={c}"));
+    }
+    let out = match cmd.output() {
+        Ok(o) => o,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(
+                "cyclictest is not installed (Debian/Ubuntu: `apt-get install rt-tests`)".into(),
+            )
+        }
+        Err(e) => return Err(format!("cannot run cyclictest: {e}")),
+    };
+    if !out.status.success() {
+        return Err(format!(
+            "cyclictest failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    parse_cyclictest(&String::from_utf8_lossy(&out.stdout))
+}
+
+/// Parses `cyclictest --histogram` output: `NNNNNN CCCCCC` bucket lines (µs, count),
+/// `# Max Latencies:`, `# Avg Latencies:`, `# Histogram Overflows:`.
+fn parse_cyclictest(text: &str) -> Result<Cyclic, String> {
+    let mut hist: Vec<(u64, u64)> = Vec::new();
+    let mut max = None;
+    let mut avg = None;
+    let mut overflows = 0u64;
+    for line in text.lines() {
+        let line = line.trim();
+        if let Some(v) = line.strip_prefix("# Max Latencies:") {
+            max = v.split_whitespace().next().and_then(|x| x.parse::<u64>().ok());
+        } else if let Some(v) = line.strip_prefix("# Avg Latencies:") {
+            avg = v.split_whitespace().next().and_then(|x| x.parse::<f64>().ok());
+        } else if let Some(v) = line.strip_prefix("# Histogram Overflows:") {
+            overflows = v
+                .split_whitespace()
+                .next()
+                .and_then(|x| x.parse().ok())
+                .unwrap_or(0);
+        } else if !line.starts_with('#') {
+            let mut it = line.split_whitespace();
+            if let (Some(a), Some(b)) = (it.next(), it.next()) {
+                if let (Ok(us), Ok(n)) = (a.parse::<u64>(), b.parse::<u64>()) {
+                    hist.push((us, n));
+                }
+            }
+        }
+    }
+    let max = max.ok_or("cyclictest printed no '# Max Latencies' line")?;
+    let count: u64 = hist.iter().map(|h| h.1).sum::<u64>() + overflows;
+    if count == 0 {
+        return Err("cyclictest printed an empty histogram".into());
+    }
+    let q = |p: f64| -> u64 {
+        let rank = ((p * count as f64).ceil() as u64).clamp(1, count);
+        let mut seen = 0;
+        for &(us, n) in &hist {
+            seen += n;
+            if seen >= rank {
+                return us;
+            }
+        }
+        max
+    };
+    Ok(Cyclic {
+        p50: q(0.5),
+        p99: q(0.99),
+        p999: q(0.999),
+        max,
+        avg: avg.unwrap_or(0.0),
+        count,
+    })
+}
+
+fn us(ns: u64) -> f64 {
+    ns as f64 / 1000.0
+}
 
 /// Runs the subcommand.
-pub fn run(_a: Args) -> Result<(), CliError> {
-    Err(CliError::failure("not available yet in this build"))
+pub fn run(a: Args) -> Result<(), CliError> {
+    if a.cycles == 0 {
+        return Err(CliError::usage("--cycles must be at least 1"));
+    }
+    let s = setup(&a)?;
+    let rate = s.loop_cfg.rate_hz;
+    let period_us = 1_000_000 / rate as u64;
+    let priority = s.rt.priority;
+    let core = s.rt.core;
+    let source = s.source.clone();
+    if !a.json {
+        eprintln!(
+            "ergo bench loop: {} cycles at {rate} Hz ({source}), SCHED_FIFO {priority}{}, \
+             built-in simulator in lock-step…",
+            a.cycles,
+            core.map(|c| format!(", CPU {c}")).unwrap_or_default()
+        );
+    }
+    let f = run_loop(s, a.cycles)?;
+    for w in &f.warnings {
+        eprintln!("ergo bench loop: WARNING: {w}");
+    }
+    let cyclic = if a.no_cyclictest {
+        None
+    } else {
+        if !a.json {
+            eprintln!(
+                "ergo bench loop: cyclictest --mlockall --priority={priority} \
+                 --interval={period_us} --loops={} …",
+                a.cycles
+            );
+        }
+        Some(run_cyclictest(period_us, priority, core, a.cycles))
+    };
+    let allocs_per_cycle = f.allocs.map(|(n, c)| n as f64 / c.max(1) as f64);
+    let fault_names: Vec<&str> = (0..fault::COUNT as u32)
+        .filter(|b| f.faults & (1 << b) != 0)
+        .map(fault::name)
+        .collect();
+
+    if a.json {
+        let cyc = match &cyclic {
+            Some(Ok(c)) => serde_json::json!({
+                "p50_us": c.p50, "p99_us": c.p99, "p999_us": c.p999, "max_us": c.max,
+                "avg_us": c.avg, "loops": c.count,
+            }),
+            Some(Err(e)) => serde_json::json!({ "error": e }),
+            None => serde_json::Value::Null,
+        };
+        let v = serde_json::json!({
+            "config": source,
+            "rate_hz": rate,
+            "priority": priority,
+            "cycles": f.cycles,
+            "compute_p50_us": us(f.compute.quantile(0.5)),
+            "compute_p99_us": us(f.compute.quantile(0.99)),
+            "compute_max_us": us(f.compute.max),
+            "compute_mean_us": f.compute.mean() / 1000.0,
+            "wake_p50_us": us(f.wake.quantile(0.5)),
+            "wake_p99_us": us(f.wake.quantile(0.99)),
+            "wake_p999_us": us(f.wake.quantile(0.999)),
+            "wake_max_us": us(f.wake.max),
+            "missed": f.missed,
+            "allocs_per_cycle": allocs_per_cycle,
+            "allocs_counted_cycles": f.allocs.map(|x| x.1),
+            "final_state": f.final_state.name(),
+            "faults": fault_names,
+            "rt_warnings": f.warnings,
+            "cyclictest": cyc,
+        });
+        println!("{v}");
+        return Ok(());
+    }
+
+    println!("loop: {} cycles at {rate} Hz, final state {}", f.cycles, f.final_state.name());
+    if !fault_names.is_empty() {
+        println!("      latched faults: {}", fault_names.join(", "));
+    }
+    println!(
+        "      compute time  p50 {:>8.2} µs   p99 {:>8.2} µs   max {:>9.2} µs   (mean {:.2} µs)",
+        us(f.compute.quantile(0.5)),
+        us(f.compute.quantile(0.99)),
+        us(f.compute.max),
+        f.compute.mean() / 1000.0
+    );
+    println!("      missed deadlines {}", f.missed);
+    match f.allocs {
+        Some((n, c)) => println!(
+            "      allocations on the loop thread after warm-up: {n} in {c} cycles ({:.6} per cycle)",
+            n as f64 / c.max(1) as f64
+        ),
+        None => println!(
+            "      allocations: not measured (the counting allocator \
+             ergo_rt_loop::alloc_count::CountingAlloc is not installed in this binary)"
+        ),
+    }
+    println!();
+    println!("wake-up latency (µs)      p50       p99     p99.9       max");
+    println!(
+        "  ergo loop          {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+        us(f.wake.quantile(0.5)),
+        us(f.wake.quantile(0.99)),
+        us(f.wake.quantile(0.999)),
+        us(f.wake.max)
+    );
+    match &cyclic {
+        Some(Ok(c)) => println!(
+            "  cyclictest         {:>9} {:>9} {:>9} {:>9}   (avg {:.0} µs, {} loops)",
+            c.p50, c.p99, c.p999, c.max, c.avg, c.count
+        ),
+        Some(Err(e)) => println!("  cyclictest         not run: {e}"),
+        None => println!("  cyclictest         skipped (--no-cyclictest)"),
+    }
+    println!(
+        "  (loop buckets have 1/16 relative resolution; cyclictest 1 µs. On a shared VM the \
+         kernel's own latency is the floor.)"
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_cyclictest_histogram_output() {
+        let text = "# /dev/cpu_dma_latency set to 0us\n\
+                    000000 000000\n000001 000010\n000002 000080\n000005 000009\n000040 000001\n\
+                    # Total: 000000100\n# Min Latencies: 00001\n# Avg Latencies: 00002\n\
+                    # Max Latencies: 00040\n# Histogram Overflows: 00000\n";
+        let c = parse_cyclictest(text).unwrap();
+        assert_eq!(c.count, 100);
+        assert_eq!(c.p50, 2);
+        assert_eq!(c.p99, 5);
+        assert_eq!(c.p999, 40);
+        assert_eq!(c.max, 40);
+        assert!(parse_cyclictest("nothing").is_err());
+    }
 }
