@@ -1,12 +1,172 @@
-//! `ergo ctl` (being written).
+//! `ergo ctl start|stop|reset|status|set-dynamics [--dynamics FILE]`: commands to the
+//! running daemon over its iceoryx2 control service.
+//!
+//! Every command is validated twice: here (so the user gets a clear message before
+//! anything is sent) and by the daemon, which accepts new dynamics only in Ready.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use ergo_config::{ConfigSource, Stability, DEFAULT_CONTROL_SERVICE};
+use ergo_telemetry::{
+    fault, CommandKind, CommandResult, ControlRequest, ControlResponse, LoopState,
+};
+use ergod::ipc;
 
 use crate::cli_error::CliError;
 
+/// What to ask the daemon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Action {
+    /// Ready → Running (with --dynamics: set them first).
+    Start,
+    /// Running → SafeStop ramp → Ready.
+    Stop,
+    /// Clear a latched fault (→ WaitingForRollers, recalibration).
+    Reset,
+    /// Print state, cycle counter and faults.
+    Status,
+    /// Load [dynamics] from --dynamics FILE (only in Ready).
+    SetDynamics,
+}
+
 /// Arguments.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The command.
+    #[arg(value_enum)]
+    pub action: Action,
+    /// A user.toml whose [dynamics] the daemon should simulate (with set-dynamics or
+    /// start; the daemon accepts it only in Ready).
+    #[arg(long, value_name = "FILE")]
+    pub dynamics: Option<PathBuf>,
+    /// Control service name (the daemon's `[telemetry] control_service`).
+    #[arg(long, default_value = DEFAULT_CONTROL_SERVICE)]
+    pub service: String,
+    /// How long to wait for the daemon's answer, ms.
+    #[arg(long, default_value_t = 2000)]
+    pub timeout_ms: u64,
+}
+
+fn describe(r: &ControlResponse) -> String {
+    let state = LoopState::from_code(r.state)
+        .map(|s| s.name())
+        .unwrap_or("unknown");
+    let mut s = format!("state {state}, cycle {}", r.cycle);
+    if r.fault_flags == 0 {
+        s.push_str(", faults none");
+    } else {
+        let names: Vec<&str> = (0..64)
+            .filter(|b| r.fault_flags & (1u64 << b) != 0)
+            .map(fault::name)
+            .collect();
+        s.push_str(&format!(", faults {}", names.join(",")));
+        if r.first_fault > 0 {
+            s.push_str(&format!(" (first {})", fault::name(r.first_fault - 1)));
+        }
+    }
+    s
+}
+
+fn call(
+    node: &ipc::IpcNode,
+    client: &ipc::ControlClient,
+    req: ControlRequest,
+    timeout: Duration,
+    what: &str,
+) -> Result<ControlResponse, CliError> {
+    let r = ipc::control_call(node, client, req, timeout)
+        .map_err(CliError::failure)?
+        .ok_or_else(|| {
+            CliError::failure(format!(
+                "{what}: no answer from ergod within {} ms",
+                timeout.as_millis()
+            ))
+        })?;
+    if r.seq != req.seq {
+        return Err(CliError::failure(format!(
+            "{what}: answer for another request (seq {} instead of {})",
+            r.seq, req.seq
+        )));
+    }
+    Ok(r)
+}
+
+fn check_result(r: &ControlResponse, what: &str) -> Result<(), CliError> {
+    match CommandResult::from_code(r.result) {
+        Some(CommandResult::Ok) => Ok(()),
+        Some(other) => Err(CliError::failure(format!(
+            "{what}: {} ({})",
+            other.name(),
+            describe(r)
+        ))),
+        None => Err(CliError::failure(format!(
+            "{what}: unknown result code {}",
+            r.result
+        ))),
+    }
+}
 
 /// Runs the subcommand.
-pub fn run(_a: Args) -> Result<(), CliError> {
-    Err(CliError::failure("not available yet in this build"))
+pub fn run(a: Args) -> Result<(), CliError> {
+    let dynamics = match (&a.dynamics, a.action) {
+        (Some(p), Action::Start | Action::SetDynamics) => {
+            // The same validation as the daemon's start-up: stability limits enforced.
+            let m = ConfigSource::load(p)?.model(Stability::Enforce)?;
+            Some(m.dynamics)
+        }
+        (Some(_), other) => {
+            return Err(CliError::usage(format!(
+                "--dynamics goes with set-dynamics or start, not {other:?}"
+            )))
+        }
+        (None, Action::SetDynamics) => {
+            return Err(CliError::usage("set-dynamics needs --dynamics FILE"))
+        }
+        (None, _) => None,
+    };
+    ipc::quiet_iceoryx2_logs();
+    let name = format!("ergo-ctl-{}", std::process::id());
+    let (node, _) = ipc::create_node(&name).map_err(CliError::failure)?;
+    let client = ipc::control_client(&node, &a.service).map_err(CliError::failure)?;
+    let timeout = Duration::from_millis(a.timeout_ms.max(1));
+    // Sequence numbers unique enough across invocations (pid, then a counter).
+    let mut seq = (std::process::id() as u64) << 16;
+    let mut next = || {
+        seq += 1;
+        seq
+    };
+
+    if let Some(d) = dynamics {
+        let req =
+            ControlRequest::set_dynamics(next(), d.mass(), d.yaw_inertia(), d.rolling_resistance());
+        let r = call(&node, &client, req, timeout, "set-dynamics")?;
+        check_result(&r, "set-dynamics")?;
+        println!(
+            "set-dynamics: ok (mass {} kg, yaw inertia {} kg·m², rolling resistance {} N); {}",
+            d.mass(),
+            d.yaw_inertia(),
+            d.rolling_resistance(),
+            describe(&r)
+        );
+        if a.action == Action::SetDynamics {
+            return Ok(());
+        }
+    }
+    let (kind, what) = match a.action {
+        Action::Start => (CommandKind::Start, "start"),
+        Action::Stop => (CommandKind::Stop, "stop"),
+        Action::Reset => (CommandKind::ResetFault, "reset"),
+        Action::Status => (CommandKind::Status, "status"),
+        Action::SetDynamics => unreachable!("handled above"),
+    };
+    let req = ControlRequest::new(kind, next());
+    let r = call(&node, &client, req, timeout, what)?;
+    check_result(&r, what)?;
+    if a.action == Action::Status {
+        println!("ergod: {}", describe(&r));
+    } else {
+        println!("{what}: ok; {}", describe(&r));
+    }
+    Ok(())
 }

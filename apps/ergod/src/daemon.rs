@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use ergo_config::{ConfigError, ConfigSource, DaemonConfig, HardwareConfig};
 use ergo_model::AnyModel;
-use ergo_rt_loop::rt::{run_loop, setup_current_thread};
+use ergo_rt_loop::rt::{run_loop_with, setup_current_thread};
 use ergo_rt_loop::{
     command_queue, CommandSender, ControlLoop, LoopCommand, LoopShared, LoopState, MonotonicClock,
     RtConfig, RtWarning, RunLimit, SafetyLimits,
@@ -156,7 +156,7 @@ pub struct LoopExtras {
     /// Telemetry publisher counters.
     pub publisher: Arc<PublisherStats>,
     /// Allocations made by the loop thread after its first cycle.
-    pub allocations_after_first_cycle: AtomicU64,
+    pub allocations_after_first_cycle: Arc<AtomicU64>,
     /// Set once a published sample said Running.
     pub running_seen: Arc<AtomicBool>,
 }
@@ -170,27 +170,6 @@ fn block_termination_signals() {
         libc::sigaddset(&mut set, libc::SIGTERM);
         libc::sigaddset(&mut set, libc::SIGINT);
         libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
-    }
-}
-
-/// Sink wrapper that records the loop thread's allocation count every cycle.
-struct CountingSink {
-    inner: CycleSink,
-    extras: Arc<LoopExtras>,
-    base: Option<u64>,
-}
-
-impl ergo_rt_loop::TelemetrySink for CountingSink {
-    fn publish(&mut self, sample: &ergo_rt_loop::TelemetrySample) {
-        self.inner.publish(sample);
-        let now = ergo_rt_loop::alloc_count::thread_allocations();
-        match self.base {
-            None => self.base = Some(now),
-            Some(b) => self
-                .extras
-                .allocations_after_first_cycle
-                .store(now - b, Ordering::Relaxed),
-        }
     }
 }
 
@@ -234,11 +213,12 @@ fn spawn_loop(
         .stack_size(stack)
         .spawn(move || {
             block_termination_signals();
-            let sink = CountingSink {
-                inner: CycleSink::new(relay, sim, Arc::clone(&extras.running_seen)),
-                extras: Arc::clone(&extras),
-                base: None,
-            };
+            let sink = CycleSink::new(
+                relay,
+                sim,
+                Arc::clone(&extras.running_seen),
+                Arc::clone(&extras.allocations_after_first_cycle),
+            );
             let mut ctl = match ControlLoop::new(lcfg, model, link, sink, commands) {
                 Ok(c) => c,
                 Err(e) => {
@@ -257,7 +237,9 @@ fn spawn_loop(
                 }
             }
             drop(tx);
-            run_loop(&mut ctl, &MonotonicClock, RunLimit::default());
+            run_loop_with(&mut ctl, &MonotonicClock, RunLimit::default(), |c| {
+                c.sink_mut().after_cycle()
+            });
         })
         .map_err(|e| DaemonError::Setup(format!("cannot start the loop thread: {e}")))?;
     let started = match rx.recv() {

@@ -1,15 +1,15 @@
 //! What the loop talks to: SocketCAN, or the built-in roller simulator on an
 //! in-process link. Both are plain enums (static dispatch, no allocation per cycle).
 //!
-//! The built-in simulator runs on the loop thread in lock-step: [`CycleSink`] (the
-//! loop's telemetry sink, called exactly once at the end of every cycle) publishes
-//! the sample and then advances the simulated ergometer by one loop period. The
+//! The built-in simulator runs on the loop thread in lock-step: after every cycle the
+//! runner's hook calls [`CycleSink::after_cycle`], which advances the simulated
+//! ergometer by one loop period (outside the measured compute time). The
 //! simulator thus sees each velocity command one period after the loop sent it and
 //! answers with status frames the loop reads at its next cycle, like a real bus, and
 //! simulated time follows loop cycles rather than the wall clock: a late wake-up on a
 //! loaded machine never makes the simulated rollers look stale.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 
 use ergo_can_codec::busload::BusTiming;
@@ -180,19 +180,38 @@ pub struct CycleSink {
     publisher: Option<TelemetryRelay>,
     sim: Option<SimRig>,
     running_seen: Arc<AtomicBool>,
+    allocs: Arc<AtomicU64>,
+    alloc_base: Option<u64>,
 }
 
 impl CycleSink {
-    /// A sink; `running_seen` is set the first time a sample says Running.
+    /// A sink; `running_seen` is set the first time a sample says Running;
+    /// `allocs` receives the loop thread's allocation count since its first cycle.
     pub fn new(
         publisher: Option<TelemetryRelay>,
         sim: Option<SimRig>,
         running_seen: Arc<AtomicBool>,
+        allocs: Arc<AtomicU64>,
     ) -> Self {
         CycleSink {
             publisher,
             sim,
             running_seen,
+            allocs,
+            alloc_base: None,
+        }
+    }
+
+    /// Called by the runner after every cycle: steps the built-in simulator by one
+    /// period and records the loop thread's allocations since its first cycle.
+    pub fn after_cycle(&mut self) {
+        if let Some(s) = &mut self.sim {
+            s.ergometer.step_ns(s.period_ns);
+        }
+        let now = ergo_rt_loop::alloc_count::thread_allocations();
+        match self.alloc_base {
+            None => self.alloc_base = Some(now),
+            Some(b) => self.allocs.store(now - b, Ordering::Relaxed),
         }
     }
 
@@ -209,9 +228,6 @@ impl TelemetrySink for CycleSink {
         }
         if sample.state == LoopState::Running.code() && !self.running_seen.load(Ordering::Relaxed) {
             self.running_seen.store(true, Ordering::Relaxed);
-        }
-        if let Some(s) = &mut self.sim {
-            s.ergometer.step_ns(s.period_ns);
         }
     }
 }
