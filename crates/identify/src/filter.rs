@@ -133,10 +133,28 @@ pub fn apply_valid(x: &[f64], w: &[f64]) -> Vec<f64> {
         return out;
     }
     for (n, o) in out.iter_mut().enumerate().take(x.len() - k).skip(k) {
-        let s = &x[n - k..=n + k];
-        *o = s.iter().zip(w).map(|(a, b)| a * b).sum();
+        *o = dot(&x[n - k..=n + k], w);
     }
     out
+}
+
+/// Dot product with four partial sums (lets the compiler vectorise).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for j in 0..4 {
+            acc[j] += x[j] * y[j];
+        }
+    }
+    acc[0] + acc[1] + acc[2] + acc[3] + tail
 }
 
 /// Smoothed first derivative (per second) with a `n`-point SG kernel, the window
