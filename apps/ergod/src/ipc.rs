@@ -64,15 +64,17 @@ fn ipc_err(what: impl Into<String>) -> impl FnOnce(&dyn core::fmt::Debug) -> Ipc
     }
 }
 
-/// Keeps iceoryx2's own console logger quiet except for real problems.
+/// Keeps iceoryx2's own console logger quiet except for real problems (its
+/// `IOX2_LOG_LEVEL` environment variable still overrides).
 pub fn quiet_iceoryx2_logs() {
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
 }
 
 /// Creates a node named `name` (iceoryx2 signal handling off) and removes stale
 /// resources of dead nodes (a crashed ergod leaves shared memory behind). Returns the
 /// node and how many dead nodes were cleaned up.
 pub fn create_node(name: &str) -> Result<(IpcNode, u64), IpcError> {
+    quiet_iceoryx2_logs();
     let node_name: NodeName = name
         .try_into()
         .map_err(|e| ipc_err(format!("node name {name:?}"))(&e))?;

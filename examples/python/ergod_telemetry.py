@@ -1,0 +1,141 @@
+"""ctypes mirror of ergod's telemetry sample and a subscriber helper.
+
+The layout must match `ergo_telemetry::TelemetrySample` (crates/telemetry/src/lib.rs)
+field for field; iceoryx2 checks the type name ("ErgodTelemetry"), size (376 bytes)
+and alignment (8) when the service is opened, so a stale mirror fails loudly instead
+of reading garbage. Index 0 = RIGHT wheel, 1 = LEFT.
+
+Requires the PyPI package of the same version as the Rust crate:
+    pip install iceoryx2==0.10.0
+"""
+
+import ctypes
+
+import iceoryx2 as iox2
+
+TELEMETRY_SERVICE = "ergod/telemetry"
+LAYOUT_VERSION = 1
+
+STATES = ["init", "waiting-for-rollers", "ready", "running", "safe-stop", "fault"]
+FAULTS = [
+    "status-stale",
+    "decode-errors",
+    "counter-errors",
+    "bus-off",
+    "error-passive",
+    "drive-fault",
+    "overspeed",
+    "model-non-finite",
+    "deadline-misses",
+    "moment-saturation",
+    "encoder-implausible",
+    "tx-failure",
+    "calibration",
+]
+
+F2 = ctypes.c_double * 2
+U2 = ctypes.c_uint32 * 2
+
+
+class TelemetrySample(ctypes.Structure):
+    """One control cycle (ergo_telemetry::TelemetrySample, layout version 1)."""
+
+    _fields_ = [
+        ("version", ctypes.c_uint32),
+        ("state", ctypes.c_uint32),
+        ("cycle", ctypes.c_uint64),
+        ("time_ns", ctypes.c_uint64),
+        ("fault_flags", ctypes.c_uint64),
+        ("moment_nm", F2),
+        ("moment_offset_nm", F2),
+        ("wheel_angle_rad", F2),
+        ("wheel_speed_rad_s", F2),
+        ("model_wheel_speed_rad_s", F2),
+        ("model_wheel_angle_rad", F2),
+        ("caster_angle_rad", F2),
+        ("pose_x_m", ctypes.c_double),
+        ("pose_y_m", ctypes.c_double),
+        ("pose_phi_rad", ctypes.c_double),
+        ("command_rad_s", F2),
+        ("wake_latency_ns", ctypes.c_uint64),
+        ("compute_ns", ctypes.c_uint64),
+        ("missed_deadlines", ctypes.c_uint64),
+        ("rx_frames", ctypes.c_uint64),
+        ("rx_decode_errors", ctypes.c_uint64),
+        ("rx_counter_errors", ctypes.c_uint64),
+        ("rx_invalid", ctypes.c_uint64),
+        ("status_missing", ctypes.c_uint64),
+        ("tx_frames", ctypes.c_uint64),
+        ("tx_errors", ctypes.c_uint64),
+        ("bus_events", ctypes.c_uint64),
+        ("fault_count", ctypes.c_uint64),
+        ("last_command_seq", ctypes.c_uint64),
+        ("drive_state", U2),
+        ("last_command_result", ctypes.c_uint32),
+        ("first_fault", ctypes.c_uint32),
+        ("rate_hz", ctypes.c_uint32),
+        ("model_kind", ctypes.c_uint32),
+        ("fault_counters", ctypes.c_uint32 * 16),
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name of the Rust type (#[type_name("ErgodTelemetry")])."""
+        return "ErgodTelemetry"
+
+    def state_name(self) -> str:
+        return STATES[self.state] if self.state < len(STATES) else f"unknown({self.state})"
+
+    def fault_names(self) -> list:
+        return [n for i, n in enumerate(FAULTS) if self.fault_flags & (1 << i)]
+
+
+# The Rust side asserts these at compile time; check the mirror the same way.
+assert ctypes.sizeof(TelemetrySample) == 376, ctypes.sizeof(TelemetrySample)
+assert ctypes.alignment(TelemetrySample) == 8
+assert TelemetrySample.cycle.offset == 8
+assert TelemetrySample.moment_nm.offset == 32
+assert TelemetrySample.pose_x_m.offset == 144
+assert TelemetrySample.command_rad_s.offset == 168
+assert TelemetrySample.last_command_seq.offset == 280
+assert TelemetrySample.drive_state.offset == 288
+assert TelemetrySample.fault_counters.offset == 312
+
+
+def subscribe(service: str = TELEMETRY_SERVICE, buffer_size: int = 4096, node_name: str = "ergod-py"):
+    """Opens ergod's telemetry service (ergod must be running) and subscribes.
+
+    Returns (node, subscriber); keep both alive. `buffer_size` samples are buffered
+    (the daemon allows up to 4096: 2 s at 2 kHz); with safe overflow the oldest are
+    dropped if Python falls behind, which the cycle counter shows as a gap.
+    """
+    iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
+    node = (
+        iox2.NodeBuilder.new()
+        .name(iox2.NodeName.new(node_name))
+        .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+        .create(iox2.ServiceType.Ipc)
+    )
+    # Stale resources of crashed processes (ergod or other subscribers).
+    node.try_cleanup_dead_nodes()
+    service_ = (
+        node.service_builder(iox2.ServiceName.new(service))
+        .publish_subscribe(TelemetrySample)
+        .open()
+    )
+    sub = service_.subscriber_builder().buffer_size(buffer_size).create()
+    return node, sub
+
+
+def receive_all(sub) -> list:
+    """Every sample currently buffered, copied out of shared memory, oldest first."""
+    out = []
+    while True:
+        sample = sub.receive()
+        if sample is None:
+            return out
+        p = sample.payload().contents
+        copy = TelemetrySample()
+        ctypes.memmove(ctypes.byref(copy), ctypes.byref(p), ctypes.sizeof(TelemetrySample))
+        sample.delete()
+        out.append(copy)
