@@ -6,7 +6,7 @@
 //! `cycle,monotonic_s,state,speed_right_rad_s,speed_left_rad_s,
 //! model_speed_right_rad_s,model_speed_left_rad_s,command_right_rad_s,
 //! command_left_rad_s,caster_right_rad,caster_left_rad,pose_x_m,pose_y_m,pose_phi_rad,
-//! fault_flags`.
+//! fault_flags,status_missing,rx_decode_errors,rx_counter_errors`.
 //!
 //! `time_s` is the cycle counter over the loop rate (uniform, as the identification
 //! needs), starting at 0 with the first recorded sample; `monotonic_s` is the loop's
@@ -47,7 +47,7 @@ pub struct Args {
 pub const HEADER: &str = "time_s,theta_right_rad,theta_left_rad,torque_right_nm,torque_left_nm,\
 cycle,monotonic_s,state,speed_right_rad_s,speed_left_rad_s,model_speed_right_rad_s,\
 model_speed_left_rad_s,command_right_rad_s,command_left_rad_s,caster_right_rad,caster_left_rad,\
-pose_x_m,pose_y_m,pose_phi_rad,fault_flags";
+pose_x_m,pose_y_m,pose_phi_rad,fault_flags,status_missing,rx_decode_errors,rx_counter_errors";
 
 /// Gap bookkeeping by cycle counter.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
@@ -84,7 +84,7 @@ pub fn row(s: &TelemetrySample, first_cycle: u64) -> String {
         .map(|x| x.name())
         .unwrap_or("unknown");
     format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
         (s.cycle - first_cycle) as f64 / rate,
         s.wheel_angle_rad[0],
         s.wheel_angle_rad[1],
@@ -104,7 +104,10 @@ pub fn row(s: &TelemetrySample, first_cycle: u64) -> String {
         s.pose_x_m,
         s.pose_y_m,
         s.pose_phi_rad,
-        s.fault_flags
+        s.fault_flags,
+        s.status_missing,
+        s.rx_decode_errors,
+        s.rx_counter_errors
     )
 }
 

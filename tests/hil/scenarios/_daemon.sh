@@ -1,0 +1,79 @@
+# Helpers of the daemon-* scenarios (sourced; a leading underscore means: not a scenario).
+#
+# The daemon runs its real-time loop on the wall clock. In the QEMU/TCG VM (no KVM, ~10x
+# slower) deadlines are missed and status frames arrive in bursts, so there the
+# configuration widens the two timing tolerances (status timeout 100 ms, the longest
+# ergod accepts; 1000 missed deadlines/s); natively the file's own limits (20 ms, 50/s)
+# apply. Every assertion counts cycles, frames or simulated time, never wall time.
+
+# daemon_config OUT [extra sed expressions...]: config/vcan.toml for this run.
+daemon_config() {
+    _out=$1
+    shift
+    if [ "$HIL_MODE" = vm ]; then
+        set -- -e 's/^status_timeout_ms = .*/status_timeout_ms = 100/' \
+            -e 's/^max_missed_deadlines_per_s = .*/max_missed_deadlines_per_s = 1000/' "$@"
+    fi
+    sed -e "s/^interface = .*/interface = \"$HIL_IFACE\"/" "$@" "$HIL_REPO/config/vcan.toml" >"$_out"
+    ergod --check-config "$_out" >check-config.txt || hil_fail "generated config refused: $(cat check-config.txt)"
+}
+
+# The status timeout in cycles of the generated config (1 kHz).
+daemon_timeout_cycles() {
+    sed -n 's/^status_timeout_ms = \([0-9]*\).*/\1/p' "$1"
+}
+
+# daemon_start NAME CONFIG: start ergod, wait for READY (rollers answered, calibrated).
+daemon_start() {
+    hil_bg "$1" ergod --config "$2"
+    hil_wait_line "$1" 'READY' $((60 * HIL_SLOWDOWN)) >/dev/null
+}
+
+# sim_start NAME ARGS...: start ergo-sim on the bus and wait until it runs.
+sim_start() {
+    _n=$1
+    shift
+    hil_bg "$_n" ergo-sim --iface "$HIL_IFACE" --rate 1000 --status-every 1 "$@"
+    hil_wait_line "$_n" 'ergo-sim: running' 60 >/dev/null
+}
+
+# daemon_state: the state word of `ergo ctl status` (ready, running, fault, ...).
+daemon_state() {
+    ergo ctl status 2>&1 | sed -n 's/^ergod: state \([a-z-]*\),.*/\1/p'
+}
+
+# daemon_wait_state STATE TIMEOUT
+daemon_wait_state() {
+    _i=0
+    while [ "$_i" -lt "$2" ]; do
+        [ "$(daemon_state)" = "$1" ] && return 0
+        sleep 1
+        _i=$((_i + 1))
+    done
+    hil_fail "ergod never reached state $1 (last: $(ergo ctl status 2>&1))"
+}
+
+# daemon_tracking CSV MAX_PCT: relative RMS error of the roller speed against the model
+# wheel speed, per side, over the Running samples where the model moves (> 0.5 rad/s):
+# 100 * sqrt(sum((roller - model)^2) / sum(model^2)).
+daemon_tracking() {
+    awk -F, -v max="$2" '
+        NR == 1 { next }
+        $8 == "running" {
+            for (k = 0; k < 2; k++) {
+                m = $(11 + k); s = $(9 + k)
+                if (m > 0.5 || m < -0.5) { e[k] += (s - m) ^ 2; q[k] += m ^ 2; n[k]++ }
+            }
+        }
+        END {
+            bad = 0
+            for (k = 0; k < 2; k++) {
+                side = k == 0 ? "right" : "left"
+                if (n[k] < 1000) { printf "%s: only %d moving samples\n", side, n[k]; bad = 1; continue }
+                pct = 100 * sqrt(e[k] / q[k])
+                printf "%s: roller vs model wheel speed RMS error %.3f %% over %d samples\n", side, pct, n[k]
+                if (pct > max) bad = 1
+            }
+            exit bad
+        }' "$1"
+}
