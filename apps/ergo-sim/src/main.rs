@@ -59,6 +59,14 @@ struct Args {
     /// Seconds between status lines on stderr (0 = none).
     #[arg(long, default_value_t = 1.0)]
     status_every: f64,
+    /// The drives' communication cycle: how often they read received frames, µs
+    /// (0 = every physics substep).
+    #[arg(long, default_value_t = 250)]
+    rx_poll_us: u32,
+    /// Simulated seconds per wall-clock second (1 = real time; e.g. 0.1 in an emulated
+    /// VM that is ten times slower, so the host keeps up in simulated time).
+    #[arg(long, default_value_t = 1.0)]
+    time_scale: f64,
     /// Moment-sensor noise seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -173,6 +181,12 @@ fn main() -> ExitCode {
             ));
         }
     }
+    if !(args.time_scale.is_finite() && args.time_scale > 0.0 && args.time_scale <= 1000.0) {
+        return fail(format!(
+            "--time-scale {}: must be a number between 0 (exclusive) and 1000",
+            args.time_scale
+        ));
+    }
     if !(args.status_every.is_finite() && args.status_every >= 0.0) {
         return fail("--status-every must be a number of seconds, 0 or more");
     }
@@ -198,6 +212,7 @@ fn main() -> ExitCode {
         ..ErgometerConfig::default()
     };
     cfg.drive.watchdog_ms = args.watchdog_ms;
+    cfg.rx_poll_interval_ns = args.rx_poll_us as u64 * 1000;
     cfg.drive.quick_stop_decel_rad_s2 = args.quick_stop_decel;
     cfg.rollers[0].seed = args.seed.wrapping_mul(2);
     cfg.rollers[1].seed = args.seed.wrapping_mul(2).wrapping_add(1);
@@ -221,17 +236,19 @@ fn main() -> ExitCode {
         }
     }
     eprintln!(
-        "ergo-sim: running on {} scenario={} rate={} Hz physics={} Hz fd={} faults={}",
+        "ergo-sim: running on {} scenario={} rate={} Hz physics={} Hz fd={} faults={} time_scale={}",
         args.iface,
         args.scenario,
         args.rate,
         args.physics_rate,
         args.fd,
-        faults.items.len()
+        faults.items.len(),
+        args.time_scale
     );
     let mut opts = PacingOptions::for_rate(args.rate);
     opts.duration_s = args.duration;
     opts.report_every_s = args.status_every;
+    opts.time_scale = args.time_scale;
     let stats = realtime::run(&mut erg, &opts, &stop, |e, p| {
         eprintln!("{}", status_line(e, p, "status"))
     });

@@ -43,6 +43,9 @@ pub struct ErgometerConfig {
     pub alive_max_delta: u8,
     /// Chair geometry the user's felt kinematics use.
     pub geometry: ChairGeometry,
+    /// How often the drives look at the receive queue, ns (a drive's communication
+    /// cycle; 0 = every physics substep). Larger values cost fewer syscalls on SocketCAN.
+    pub rx_poll_interval_ns: u64,
 }
 
 impl Default for ErgometerConfig {
@@ -71,6 +74,7 @@ impl Default for ErgometerConfig {
             alive_max_delta: 3,
             geometry: ChairGeometry::new(0.30, 0.55, 0.45, 0.40, 0.05)
                 .expect("default geometry is valid"),
+            rx_poll_interval_ns: 0,
         }
     }
 }
@@ -257,6 +261,7 @@ pub struct Ergometer<T: CanTransport> {
     moment_extra_nm: [f64; 2],
     moment_saturate: [bool; 2],
     user_t0_ns: Option<u64>,
+    next_rx_poll_ns: u64,
 }
 
 impl<T: CanTransport> core::fmt::Debug for Ergometer<T> {
@@ -314,6 +319,7 @@ impl<T: CanTransport> Ergometer<T> {
             moment_extra_nm: [0.0; 2],
             moment_saturate: [false; 2],
             user_t0_ns: None,
+            next_rx_poll_ns: 0,
             cfg,
         })
     }
@@ -485,7 +491,8 @@ impl<T: CanTransport> Ergometer<T> {
     fn substep(&mut self) {
         self.apply_physical_faults();
         self.link.set_time_ns(self.now_ns);
-        if !self.frozen {
+        if !self.frozen && self.now_ns >= self.next_rx_poll_ns {
+            self.next_rx_poll_ns = self.now_ns + self.cfg.rx_poll_interval_ns;
             for _ in 0..MAX_RX_PER_SUBSTEP {
                 match self.link.try_recv() {
                     Ok(Some(Received::Frame { frame, .. })) => self.handle_frame(&frame),

@@ -19,6 +19,9 @@ pub struct PacingOptions {
     /// Behind the deadline by more than this, the pacer gives up catching up and
     /// restarts its deadlines from now (no burst of back-to-back periods), ns.
     pub max_lag_ns: u64,
+    /// Simulated seconds per wall-clock second (1 = real time; 0.1 runs the simulated
+    /// rig ten times slower, e.g. inside an emulated VM so its peers keep up).
+    pub time_scale: f64,
 }
 
 impl PacingOptions {
@@ -29,6 +32,7 @@ impl PacingOptions {
             duration_s: None,
             report_every_s: 1.0,
             max_lag_ns: 100_000_000,
+            time_scale: 1.0,
         }
     }
 }
@@ -88,11 +92,17 @@ pub fn run<T: CanTransport>(
 ) -> PacingStats {
     let mut stats = PacingStats::default();
     let period = opts.period_ns.max(1);
+    let scale = if opts.time_scale.is_finite() && opts.time_scale > 0.0 {
+        opts.time_scale
+    } else {
+        1.0
+    };
+    let wall_period = ((period as f64 / scale).round() as u64).max(1);
     let end_ns = opts
         .duration_s
         .map(|d| erg.time_ns() + (d.max(0.0) * 1e9).round() as u64);
     let report_ns = (opts.report_every_s * 1e9) as u64;
-    let mut next = monotonic_ns() + period;
+    let mut next = monotonic_ns() + wall_period;
     let mut next_report = monotonic_ns() + report_ns;
     while !stop.load(Ordering::Relaxed) {
         if end_ns.is_some_and(|e| erg.time_ns() >= e) {
@@ -107,7 +117,7 @@ pub fn run<T: CanTransport>(
         }
         if now > next + opts.max_lag_ns {
             stats.resyncs += 1;
-            next = now + period;
+            next = now + wall_period;
             continue;
         }
         if now > next {
@@ -115,7 +125,7 @@ pub fn run<T: CanTransport>(
         } else {
             sleep_until_ns(next);
         }
-        next += period;
+        next += wall_period;
     }
     stats
 }

@@ -113,7 +113,7 @@ impl<T: CanTransport> Ctl<T> {
             if self.last_frame.elapsed() > STALL {
                 return false;
             }
-            std::thread::sleep(Duration::from_micros(50));
+            std::thread::sleep(Duration::from_micros(200));
         }
     }
 
