@@ -50,6 +50,20 @@ fn config(tag: &str, edit: impl Fn(String) -> String) -> (PathBuf, String, Strin
     (path, tel, ctl)
 }
 
+fn regex_line(text: &str, key: &str, new: &str) -> String {
+    text.lines()
+        .map(|l| {
+            if l.starts_with(key) {
+                new.to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+        + "\n"
+}
+
 struct Daemon {
     child: Option<Child>,
     log: PathBuf,

@@ -29,7 +29,18 @@ fn notify_ready_status_watchdog_and_stopping() {
         .unwrap();
     let tel = format!("ergod-sd/{}/telemetry", std::process::id());
     let ctl = format!("ergod-sd/{}/control", std::process::id());
-    let cfg = demo()
+    let cfg: String = demo()
+        .lines()
+        .map(|l| {
+            if l.starts_with("max_missed_deadlines_per_s") {
+                "max_missed_deadlines_per_s = 1000".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .map(|l| l + "\n")
+        .collect();
+    let cfg = cfg
         .replace(
             "service = \"ergod/telemetry\"",
             &format!("service = \"{tel}\"\ncontrol_service = \"{ctl}\""),
