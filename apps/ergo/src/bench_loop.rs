@@ -120,8 +120,7 @@ fn setup(a: &Args) -> Result<Setup, CliError> {
         let p = PathBuf::from("config/demo.toml");
         p.exists().then_some(p)
     });
-    let (mut loop_cfg, mut rt, model, geometry, scenario_name, faults_text, source) = match &path
-    {
+    let (mut loop_cfg, mut rt, model, geometry, scenario_name, faults_text, source) = match &path {
         Some(p) => {
             let src = ConfigSource::load(p)?;
             let cfg = src.daemon()?;
@@ -167,6 +166,9 @@ fn setup(a: &Args) -> Result<Setup, CliError> {
     }
     // A benchmark on a development machine: warn instead of refusing without RT rights.
     rt.allow_non_rt = true;
+    // Measure the Running loop throughout: overruns are counted and reported, but do
+    // not stop the run (on a shared VM they would within seconds).
+    loop_cfg.safety.max_missed_deadlines_per_s = 1_000_000;
     loop_cfg
         .validate()
         .map_err(|e| CliError::usage(format!("{source}: {e}")))?;
@@ -192,6 +194,7 @@ struct LoopFigures {
     wake: HistogramSnapshot,
     missed: u64,
     cycles: u64,
+    running_cycles: u64,
     allocs: Option<(u64, u64)>,
     final_state: LoopState,
     faults: u64,
@@ -216,7 +219,13 @@ fn run_loop(s: Setup, cycles: u64) -> Result<LoopFigures, CliError> {
     let counting = alloc_count::is_installed();
     // Written by the hook on the loop thread: thread allocations at the end of
     // warm-up and now, and the cycle the warm-up ended.
-    let marks = Arc::new([AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)]);
+    // [3]: cycles that ended in Running.
+    let marks = Arc::new([
+        AtomicU64::new(0),
+        AtomicU64::new(0),
+        AtomicU64::new(0),
+        AtomicU64::new(0),
+    ]);
     let m = Arc::clone(&marks);
     let mut started = false;
     let mut running_since: Option<u64> = None;
@@ -226,8 +235,9 @@ fn run_loop(s: Setup, cycles: u64) -> Result<LoopFigures, CliError> {
         if !started && ctl.state() == LoopState::Ready {
             started = cmd_tx.send(1, LoopCommand::Start).is_ok();
         }
-        if running_since.is_none() && ctl.state() == LoopState::Running {
-            running_since = Some(c);
+        if ctl.state() == LoopState::Running {
+            running_since.get_or_insert(c);
+            m[3].fetch_add(1, Ordering::Relaxed);
         }
         if running_since.is_some_and(|r| c == r + WARMUP_AFTER_RUNNING) {
             m[0].store(alloc_count::thread_allocations(), Ordering::Relaxed);
@@ -261,6 +271,7 @@ fn run_loop(s: Setup, cycles: u64) -> Result<LoopFigures, CliError> {
         wake: shared.wake_latency.snapshot(),
         missed: shared.status().missed_deadlines,
         cycles: ctl.cycle_count(),
+        running_cycles: marks[3].load(Ordering::Relaxed),
         allocs,
         final_state: ctl.state(),
         faults: ctl.fault_flags(),
@@ -326,9 +337,15 @@ fn parse_cyclictest(text: &str) -> Result<Cyclic, String> {
     for line in text.lines() {
         let line = line.trim();
         if let Some(v) = line.strip_prefix("# Max Latencies:") {
-            max = v.split_whitespace().next().and_then(|x| x.parse::<u64>().ok());
+            max = v
+                .split_whitespace()
+                .next()
+                .and_then(|x| x.parse::<u64>().ok());
         } else if let Some(v) = line.strip_prefix("# Avg Latencies:") {
-            avg = v.split_whitespace().next().and_then(|x| x.parse::<f64>().ok());
+            avg = v
+                .split_whitespace()
+                .next()
+                .and_then(|x| x.parse::<f64>().ok());
         } else if let Some(v) = line.strip_prefix("# Histogram Overflows:") {
             overflows = v
                 .split_whitespace()
@@ -429,6 +446,7 @@ pub fn run(a: Args) -> Result<(), CliError> {
             "rate_hz": rate,
             "priority": priority,
             "cycles": f.cycles,
+            "running_cycles": f.running_cycles,
             "compute_p50_us": us(f.compute.quantile(0.5)),
             "compute_p99_us": us(f.compute.quantile(0.99)),
             "compute_max_us": us(f.compute.max),
@@ -449,7 +467,12 @@ pub fn run(a: Args) -> Result<(), CliError> {
         return Ok(());
     }
 
-    println!("loop: {} cycles at {rate} Hz, final state {}", f.cycles, f.final_state.name());
+    println!(
+        "loop: {} cycles at {rate} Hz ({} Running), final state {}",
+        f.cycles,
+        f.running_cycles,
+        f.final_state.name()
+    );
     if !fault_names.is_empty() {
         println!("      latched faults: {}", fault_names.join(", "));
     }
