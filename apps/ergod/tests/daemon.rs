@@ -44,13 +44,20 @@ fn config(tag: &str, edit: impl Fn(String) -> String) -> (PathBuf, String, Strin
         text.contains(&tel),
         "demo.toml has no [telemetry] service line"
     );
+    // Tests share two cores with parallel builds: wall-clock overruns are not what
+    // they test (the lock-step simulator makes everything else independent of them).
+    let text = replace_line(
+        &text,
+        "max_missed_deadlines_per_s",
+        "max_missed_deadlines_per_s = 1000",
+    );
     let text = edit(text);
     let path = tmpdir(tag).join("user.toml");
     std::fs::write(&path, text).unwrap();
     (path, tel, ctl)
 }
 
-fn regex_line(text: &str, key: &str, new: &str) -> String {
+fn replace_line(text: &str, key: &str, new: &str) -> String {
     text.lines()
         .map(|l| {
             if l.starts_with(key) {

@@ -32,7 +32,9 @@ fn relay_sink_allocates_nothing_over_100k_samples() {
             match rx.pop() {
                 Ok(s) => {
                     if let Some(l) = last {
-                        assert_eq!(s.cycle, l + 1, "samples out of order");
+                        // Drops (ring full while this thread was descheduled) skip
+                        // cycles; the order never changes.
+                        assert!(s.cycle > l, "samples out of order");
                     }
                     last = Some(s.cycle);
                     n += 1;
