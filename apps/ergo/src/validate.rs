@@ -9,7 +9,7 @@ use ergo_identify::validate::{
     replay, sensitivity, Conditions, Replay, SensitivityRow, ValidateOptions,
 };
 use ergo_identify::{IdentifyError, Session};
-use serde_json::{json, Value};
+use serde_json::Value;
 
 use crate::cli_error::CliError;
 use crate::identify::SessionArgs;
@@ -64,21 +64,23 @@ pub fn run(a: Args) -> Result<(), CliError> {
         None
     };
     if a.json {
-        let mut v = report_json(&r);
+        let mut text = report_json(&r);
         if let Some(rows) = &sens {
-            v["sensitivity"] = Value::Array(
-                rows.iter()
-                    .map(|row| {
-                        json!({
-                            "parameter": row.param.key(),
-                            "change_percent": (row.change * 100.0).round(),
-                            "wsc": conditions_json(&row.wsc),
-                        })
-                    })
-                    .collect(),
-            );
+            let items: Vec<String> = rows
+                .iter()
+                .map(|row| {
+                    format!(
+                        "{{\"parameter\": \"{}\", \"change_percent\": {}, \"wsc\": {}}}",
+                        row.param.key(),
+                        (row.change * 100.0).round(),
+                        conditions_json(&row.wsc)
+                    )
+                })
+                .collect();
+            text.pop(); // the closing brace
+            text.push_str(&format!(", \"sensitivity\": [{}]}}", items.join(", ")));
         }
-        println!("{v}");
+        println!("{text}");
     } else {
         print_table(&r, &session);
         if let Some(rows) = &sens {
@@ -102,29 +104,34 @@ fn map_err(e: IdentifyError) -> CliError {
     }
 }
 
-fn round3(x: Option<f64>) -> Value {
+fn num(x: Option<f64>) -> String {
     match x {
-        Some(v) if v.is_finite() => json!((v * 1000.0).round() / 1000.0),
-        _ => Value::Null,
+        Some(v) if v.is_finite() => Value::from((v * 1000.0).round() / 1000.0).to_string(),
+        _ => "null".into(),
     }
 }
 
-fn conditions_json(c: &Conditions) -> Value {
-    json!({
-        "straight_left": round3(c.straight_left),
-        "straight_right": round3(c.straight_right),
-        "outward": round3(c.outward),
-        "inward": round3(c.inward),
-    })
+/// Conditions in the documented key order.
+fn conditions_json(c: &Conditions) -> String {
+    format!(
+        "{{\"straight_left\": {}, \"straight_right\": {}, \"outward\": {}, \"inward\": {}}}",
+        num(c.straight_left),
+        num(c.straight_right),
+        num(c.outward),
+        num(c.inward)
+    )
 }
 
-/// `{"ire": {...}, "wsc": {...}, "cycles": {"straight": N, "curvilinear": N}}`.
-pub fn report_json(r: &Replay) -> Value {
-    json!({
-        "ire": conditions_json(&r.ire),
-        "wsc": conditions_json(&r.wsc),
-        "cycles": {"straight": r.straight_cycles(), "curvilinear": r.curvilinear_cycles()},
-    })
+/// `{"ire": {...}, "wsc": {...}, "cycles": {"straight": N, "curvilinear": N}}`, keys in
+/// that order (serde_json's map would sort them).
+pub fn report_json(r: &Replay) -> String {
+    format!(
+        "{{\"ire\": {}, \"wsc\": {}, \"cycles\": {{\"straight\": {}, \"curvilinear\": {}}}}}",
+        conditions_json(&r.ire),
+        conditions_json(&r.wsc),
+        r.straight_cycles(),
+        r.curvilinear_cycles()
+    )
 }
 
 fn cell(x: Option<f64>) -> String {

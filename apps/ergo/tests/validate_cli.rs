@@ -204,3 +204,35 @@ fn real_smartwheel_recording_validates_on_straight_cycles() {
     );
     assert!((i - w).abs() < 0.05 && w > 1.0 && w < 30.0, "{v}");
 }
+
+#[test]
+fn json_keys_come_in_the_documented_order() {
+    let (cfg, input) = setup("order", 8);
+    let o = ergo(&[
+        "validate",
+        "--config",
+        s(&cfg),
+        "--input",
+        s(&input),
+        "--json",
+        "--sensitivity",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let pos = |k: &str| {
+        text.find(k)
+            .unwrap_or_else(|| panic!("{k} missing: {text}"))
+    };
+    assert!(
+        pos("\"ire\"") < pos("\"wsc\"") && pos("\"wsc\"") < pos("\"cycles\""),
+        "{text}"
+    );
+    assert!(
+        pos("\"straight_left\"") < pos("\"straight_right\"")
+            && pos("\"straight_right\"") < pos("\"outward\"")
+    );
+    let v: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["sensitivity"].as_array().unwrap().len(), 15);
+    assert_eq!(v["sensitivity"][0]["parameter"], "mass");
+    assert_eq!(v["sensitivity"][0]["change_percent"], -20.0);
+}

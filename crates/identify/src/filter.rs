@@ -6,7 +6,7 @@
 //!
 //! The matched pair: `h` is the 2nd-order Savitzky–Golay second-derivative kernel
 //! (2M+1 points, the paper's filter) and `g` is its exact double discrete integral
-//! (2M−1 points), i.e. `h = Δ²g` with Δ²g[k] = g[k+1] − 2g[k] + g[k−1]. Then for any
+//! (2M−1 points), i.e. `h = Δ²g` with `Δ²g[k] = g[k+1] − 2g[k] + g[k−1]`. Then for any
 //! signal θ, `h ∗ θ = g ∗ (Δ²θ)`: the acceleration is exactly the smoother `g`
 //! applied to the central second difference of θ, so the moments and the friction
 //! column filtered by `g` see the same delay and attenuation as the accelerations.

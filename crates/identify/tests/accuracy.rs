@@ -187,3 +187,31 @@ fn unusable_sessions_are_input_errors() {
     let e = identify_ire(&still, &g, 80.0, &IreOptions::default()).unwrap_err();
     assert!(matches!(e, IdentifyError::NoPush { .. }), "{e}");
 }
+
+/// Two real (independently quantised and noisy) wheels that never turn: the yaw
+/// acceleration is only encoder noise, and I0y must be refused, not printed.
+#[test]
+fn straight_only_two_wheel_session_refuses_yaw_inertia() {
+    let (g, _, s) = exact_session(51);
+    let mut straight = s.clone();
+    straight.wheel_angle[1] = s.wheel_angle[0].iter().map(|a| a + 0.37e-3).collect();
+    straight.torque[1] = s.torque[0].clone();
+    let noisy = degrade(
+        &straight,
+        &SynthOptions {
+            seed: 51,
+            ..SynthOptions::default()
+        },
+    );
+    let e = identify_wsc(&noisy, &g, &WscOptions::default()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            IdentifyError::Unobservable {
+                param: Param::YawInertia,
+                ..
+            }
+        ),
+        "{e}"
+    );
+}
