@@ -59,6 +59,10 @@ struct Args {
     /// Seconds between status lines on stderr (0 = none).
     #[arg(long, default_value_t = 1.0)]
     status_every: f64,
+    /// Host heartbeat supervision: no valid host heartbeat for this long while enabled
+    /// latches a HEARTBEAT_LOST fault, ms (0 = not supervised).
+    #[arg(long, default_value_t = 0)]
+    host_heartbeat_timeout_ms: u32,
     /// The drives' communication cycle: how often they read received frames, µs
     /// (0 = every physics substep).
     #[arg(long, default_value_t = 250)]
@@ -213,6 +217,8 @@ fn main() -> ExitCode {
     };
     cfg.drive.watchdog_ms = args.watchdog_ms;
     cfg.rx_poll_interval_ns = args.rx_poll_us as u64 * 1000;
+    cfg.drive.host_heartbeat_timeout_ms =
+        (args.host_heartbeat_timeout_ms > 0).then_some(args.host_heartbeat_timeout_ms);
     cfg.drive.quick_stop_decel_rad_s2 = args.quick_stop_decel;
     cfg.rollers[0].seed = args.seed.wrapping_mul(2);
     cfg.rollers[1].seed = args.seed.wrapping_mul(2).wrapping_add(1);

@@ -16,7 +16,8 @@ pub struct DriveSettings {
     pub velocity_limit_rad_s: f64,
     /// Time from power-up in Init until Disabled (ready to enable), ms.
     pub boot_ms: u32,
-    /// Host heartbeat supervision: lost for this long → fault. `None` = not supervised.
+    /// Host heartbeat supervision, from the first valid host heartbeat on: none for this
+    /// long while enabled → fault HEARTBEAT_LOST. `None` = not supervised.
     pub host_heartbeat_timeout_ms: Option<u32>,
 }
 
@@ -408,6 +409,41 @@ mod tests {
         assert!(!d.on_config(&cfg));
         d.on_command(50.0, 10 * MS);
         assert_eq!(d.command_rad_s(), 20.0);
+    }
+
+    #[test]
+    fn host_heartbeat_loss_and_host_fault() {
+        let settings = DriveSettings {
+            host_heartbeat_timeout_ms: Some(300),
+            ..DriveSettings::default()
+        };
+        let mut d = Drive::new(Side::Right, settings);
+        d.tick(10 * MS, 1e-4, 0.0, false);
+        d.on_host_heartbeat(false, 10 * MS);
+        d.on_control(ControlBits::ENABLED, 10 * MS, 0.0);
+        let mut t = 10 * MS;
+        for _ in 0..250 {
+            t += MS;
+            d.on_command(1.0, t);
+            d.tick(t, 1e-3, 1.0, false);
+        }
+        assert_eq!(
+            d.state(),
+            DriveState::Enabled,
+            "250 ms without heartbeat: fine"
+        );
+        for _ in 0..60 {
+            t += MS;
+            d.on_command(1.0, t);
+            d.tick(t, 1e-3, 1.0, false);
+        }
+        assert_eq!(d.state(), DriveState::Fault);
+        assert_eq!(d.fault_code(), FaultCode::HEARTBEAT_LOST);
+        // A host reporting Fault in its heartbeat makes an enabled drive quick-stop.
+        let mut d = enabled();
+        d.on_host_heartbeat(true, 11 * MS);
+        d.tick(11 * MS, 1e-3, 2.0, false);
+        assert_eq!(d.state(), DriveState::QuickStop);
     }
 
     #[test]

@@ -77,15 +77,38 @@ impl Rig {
     }
 }
 
-/// RMS of (roller − model) over RMS of the model wheel speed, both wheels, sampled
-/// every cycle once the user started pushing.
-fn tracking(scenario: &str, secs: f64) -> (f64, f64) {
-    let mut r = rig(Scenario::parse(scenario, false).unwrap(), "");
+/// Tracking figures of a closed-loop run: RMS of (roller − model) over RMS of the model
+/// wheel speed, both wheels, once the user started pushing. `true_speed` uses the
+/// simulator's true roller speed every cycle; `encoder` the speed the host gets from
+/// the encoder counts in the status frames (10-cycle windows), as the HIL test does.
+struct Tracking {
+    true_speed: f64,
+    encoder: f64,
+    max_model_rad_s: f64,
+    mean_model_m_s: f64,
+}
+
+fn tracking_of(scenario: Scenario, secs: f64) -> Tracking {
+    let mut r = rig(scenario, "");
     r.start();
     let (mut se, mut sm, mut max_speed) = (0.0, 0.0, 0.0f64);
+    let (mut ee, mut em) = (0.0, 0.0);
+    let mut hist: Vec<([i64; 2], [f64; 2])> = Vec::new();
+    let (mut vsum, mut vn) = (0.0, 0.0);
+    const W: usize = 10;
+    let cpr = ergo_can_codec::units::DEFAULT_COUNTS_PER_WHEEL_REV as f64;
     let n = (secs * RATE_HZ) as usize;
     for k in 0..n {
-        r.cycle();
+        r.host.poll();
+        hist.push((
+            [
+                r.host.feedback(Side::Right).position_counts,
+                r.host.feedback(Side::Left).position_counts,
+            ],
+            r.host.model.wheel_speeds(),
+        ));
+        r.host.control_cycle(r.period_s);
+        r.sim.step(r.period_s);
         if k > 500 {
             let roller = r.sim.speeds();
             let model = r.host.model.wheel_speeds();
@@ -94,30 +117,92 @@ fn tracking(scenario: &str, secs: f64) -> (f64, f64) {
                 sm += model[i].powi(2);
                 max_speed = max_speed.max(model[i].abs());
             }
+            vsum += 0.5 * (model[0] + model[1]) * 0.30;
+            vn += 1.0;
+            let m = hist.len();
+            // Status k reports the roller at the end of period k-1: compare with the
+            // model speeds commanded for the W periods it spans.
+            for i in 0..2 {
+                let enc = (hist[m - 1].0[i] - hist[m - 1 - W].0[i]) as f64 * core::f64::consts::TAU
+                    / cpr
+                    / (W as f64 * r.period_s);
+                let model: f64 =
+                    hist[m - 1 - W..m - 1].iter().map(|h| h.1[i]).sum::<f64>() / W as f64;
+                ee += (enc - model).powi(2);
+                em += model.powi(2);
+            }
         }
     }
-    ((se / sm).sqrt(), max_speed)
+    Tracking {
+        true_speed: (se / sm).sqrt(),
+        encoder: (ee / em).sqrt(),
+        max_model_rad_s: max_speed,
+        mean_model_m_s: vsum / vn,
+    }
+}
+
+fn tracking(scenario: &str, secs: f64) -> Tracking {
+    tracking_of(Scenario::parse(scenario, false).unwrap(), secs)
 }
 
 #[test]
 fn roller_speed_tracks_the_model_within_2_percent_rms() {
-    let (rel, vmax) = tracking("sync-push", 20.0);
+    // (scenario, seconds, minimum peak model wheel speed that shows the user moved it)
+    for (name, secs, min_peak) in [
+        ("sync-push", 12.0, 3.0),
+        ("unilateral-push", 12.0, 1.0),
+        ("fig3-path", 20.0, 3.0),
+        ("coast-down", 8.0, 2.0),
+    ] {
+        let t = tracking(name, secs);
+        eprintln!(
+            "closed-loop tracking, {name} {secs} s at 1 kHz: RMS error roller vs WSC model wheel speed = {:.3} % (true roller speed), {:.3} % (encoder, 10 ms windows); max model speed {:.2} rad/s, mean {:.2} m/s",
+            t.true_speed * 100.0,
+            t.encoder * 100.0,
+            t.max_model_rad_s,
+            t.mean_model_m_s
+        );
+        assert!(
+            t.max_model_rad_s > min_peak,
+            "{name}: the user got the chair moving"
+        );
+        assert!(
+            t.true_speed < 0.02,
+            "{name}: tracking error {:.3} %",
+            t.true_speed * 100.0
+        );
+        assert!(
+            t.encoder < 0.02,
+            "{name}: encoder tracking error {:.3} %",
+            t.encoder * 100.0
+        );
+    }
+}
+
+#[test]
+fn real_smartwheel_recording_replayed_in_closed_loop() {
+    let f = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/kineticstoolkit/pushrimkinetics_propulsion.csv");
+    if !f.exists() {
+        eprintln!(
+            "SKIPPED: {} absent (shared SmartWheel data not available)",
+            f.display()
+        );
+        return;
+    }
+    let sc = Scenario::parse(&format!("smartwheel:{}", f.display()), true).unwrap();
+    let t = tracking_of(sc, 32.0);
     eprintln!(
-        "closed-loop tracking, sync-push 20 s at 1 kHz: roller vs WSC model wheel speed RMS error = {:.3} % (max model speed {vmax:.2} rad/s)",
-        rel * 100.0
+        "closed-loop SmartWheel replay (both wheels, 32 s): RMS error {:.3} % (true), {:.3} % (encoder); mean model speed {:.2} m/s",
+        t.true_speed * 100.0,
+        t.encoder * 100.0,
+        t.mean_model_m_s
     );
-    assert!(vmax > 2.0, "the user got the chair moving ({vmax} rad/s)");
-    assert!(rel < 0.02, "tracking error {:.3} %", rel * 100.0);
-    let (rel_u, _) = tracking("unilateral-push", 12.0);
-    eprintln!(
-        "closed-loop tracking, unilateral-push 12 s: {:.3} %",
-        rel_u * 100.0
-    );
-    assert!(
-        rel_u < 0.02,
-        "unilateral tracking error {:.3} %",
-        rel_u * 100.0
-    );
+    assert!(t.true_speed < 0.02 && t.encoder < 0.02);
+    // The recorded mean moment (≈ 1.9 N·m per wheel while pushing) is below this
+    // chair's rolling resistance (25 N · 0.3 m / 2 per wheel), so the model rolls slower
+    // than the subject did (≈ 1.1 m/s); it must still move push by push.
+    assert!(t.max_model_rad_s > 1.0, "{}", t.max_model_rad_s);
 }
 
 #[test]

@@ -473,3 +473,48 @@ fn same_inputs_same_frames() {
     assert!(a.len() > 2500);
     assert_eq!(a, run());
 }
+
+#[test]
+fn faults_on_received_frames_hit_the_drives() {
+    // Commands lost for 60 ms (> watchdog 50 ms) → watchdog; 40 ms → no trip.
+    let (mut sim, mut host) = rig("idle", "at=0.5s drop-cmd=40ms; at=1.0s drop-cmd=60ms");
+    run_commanding(&mut sim, &mut host, 1.0, 900);
+    assert_eq!(
+        sim.side(Side::Right).state,
+        DriveState::Enabled,
+        "40 ms gap tolerated"
+    );
+    run_commanding(&mut sim, &mut host, 1.0, 200);
+    assert_eq!(
+        sim.side(Side::Right).state,
+        DriveState::Fault,
+        "60 ms gap trips"
+    );
+    assert!(sim.injection_counters().dropped >= 99);
+    // Delayed commands (by 5 ms) still arrive, in order, no trip; when the delay ends
+    // the first undelayed frame overtakes the last 5 delayed ones: it is a jump of 5
+    // (dropped, resync) and the 4 older ones then come in behind (reordered).
+    let (mut sim, mut host) = rig("idle", "at=0.5s delay-cmd=500ms by=5ms");
+    run_commanding(&mut sim, &mut host, 1.0, 1200);
+    assert_eq!(sim.side(Side::Left).state, DriveState::Enabled);
+    let c = sim.counters();
+    assert_eq!((c.rx_rejected_jumped, c.rx_rejected_reordered), (1, 4));
+    assert_eq!(c.rx_rejected(), 5);
+    assert!(sim.injection_counters().delayed > 490);
+    // Duplicated commands: every copy rejected as repeated, the stream stays valid.
+    let (mut sim, mut host) = rig("idle", "at=0.5s duplicate-cmd=100ms");
+    run_commanding(&mut sim, &mut host, 1.0, 1000);
+    assert_eq!(sim.counters().rx_rejected_repeated, 100);
+    assert_eq!(sim.side(Side::Left).state, DriveState::Enabled);
+    // Reordered commands: the older of each swapped pair is rejected.
+    let (mut sim, mut host) = rig("idle", "at=0.5s reorder-cmd=100ms");
+    run_commanding(&mut sim, &mut host, 1.0, 1000);
+    assert_eq!(sim.counters().rx_rejected_reordered, 50);
+    // Corrupted drive control: counted, and it cannot disable the drives.
+    let (mut sim, mut host) = rig("idle", "at=0.5s corrupt-control=1s");
+    run_commanding(&mut sim, &mut host, 1.0, 600);
+    host.send_control(false, false, false);
+    run_commanding(&mut sim, &mut host, 1.0, 10);
+    assert_eq!(sim.side(Side::Left).state, DriveState::Enabled);
+    assert_eq!(sim.counters().rx_rejected_crc, 1);
+}
