@@ -215,3 +215,25 @@ fn straight_only_two_wheel_session_refuses_yaw_inertia() {
         "{e}"
     );
 }
+
+/// Continuous propulsion with curves and no stops (no rest samples at all) also
+/// identifies all three parameters.
+#[test]
+fn continuous_propulsion_with_curves_identifies_all_three() {
+    let (g, d) = random_chair(&mut Rng::new(61));
+    let s = ergo_identify::synth::continuous_session(
+        g,
+        d,
+        40,
+        &SynthOptions {
+            seed: 61,
+            ..SynthOptions::default()
+        },
+    );
+    let f = identify_wsc(&s, &g, &WscOptions::default()).unwrap();
+    let e = errors(&f, &d);
+    assert!(
+        e[0].abs() < 0.02 && e[1].abs() < 0.03 && e[2].abs() < 0.03,
+        "{e:?}"
+    );
+}
