@@ -623,7 +623,15 @@ impl<T: CanTransport, S: TelemetrySink> ControlLoop<T, S> {
         }
         let speed = r.speed_rad_s;
         let grace = r.reset_grace;
-        if st.state == DriveState::Fault && !grace {
+        // A drive in Fault, or one that stopped following (disabled, quick-stopping,
+        // rebooted) while the loop relies on it: the drive cannot be trusted.
+        let relied_on = matches!(
+            self.state,
+            LoopState::Ready | LoopState::Running | LoopState::SafeStop
+        );
+        if !grace
+            && (st.state == DriveState::Fault || (relied_on && st.state != DriveState::Enabled))
+        {
             self.raise(fault::DRIVE_FAULT);
         }
         if st.moment_nm().abs() >= self.cfg.safety.moment_saturation_nm {

@@ -434,6 +434,16 @@ fn drive_fault_report_is_an_emergency_stop() {
 }
 
 #[test]
+fn a_drive_that_stops_following_is_a_drive_fault() {
+    let mut h = running(1.0);
+    // The right drive quick-stops on its own (e.g. its host-heartbeat supervision).
+    h.rig.drives[0].state = ergo_can_codec::DriveState::QuickStop;
+    h.step();
+    h.step();
+    assert_emergency(&mut h, fault::DRIVE_FAULT);
+}
+
+#[test]
 fn bus_off_is_an_emergency_stop_error_passive_a_safe_stop() {
     let mut h = running(1.0);
     h.rig
