@@ -56,7 +56,7 @@ impl Default for SafetyLimits {
             drive_watchdog_ms: units::DEFAULT_WATCHDOG_MS,
             max_frame_errors_per_s: 20,
             max_missed_deadlines_per_s: 20,
-            moment_saturation_nm: 300.0,
+            moment_saturation_nm: 150.0,
             rest_speed_rad_s: 0.05,
             max_moment_offset_nm: 20.0,
             max_consecutive_tx_failures: 40,

@@ -184,3 +184,76 @@ fn idle_user_never_moves_the_rollers() {
         "{s:?}"
     );
 }
+
+#[test]
+fn short_corrupt_replayed_duplicated_bursts_are_rejected_counted_and_tolerated() {
+    let mut h = SimHarness::new(
+        LoopConfig::default(),
+        late_sync_push(),
+        "at=2s corrupt-status-right=2ms; at=2.5s replay-status-left=2ms; \
+         at=3s duplicate-status=2ms; at=3.5s out-of-range-status-right=2ms",
+        16,
+    );
+    h.boot_and_start();
+    let mut worst = 0.0f64;
+    for _ in 0..(4 * 2000) {
+        h.step();
+        let s = *h.ctl.last_sample();
+        for i in 0..2 {
+            worst = worst.max((s.wheel_speed_rad_s[i] - h.sim.speeds()[i]).abs());
+        }
+    }
+    let s = *h.ctl.last_sample();
+    assert_eq!(h.state(), LoopState::Running, "{:#x}", s.fault_flags);
+    // 2 ms at 2 kHz = 4 frames per side and burst.
+    assert!(
+        s.rx_decode_errors >= 6,
+        "corrupt + out-of-range: {}",
+        s.rx_decode_errors
+    );
+    assert!(
+        s.rx_counter_errors >= 6,
+        "replayed + duplicated: {}",
+        s.rx_counter_errors
+    );
+    // No rejected frame ever reached the measured speed.
+    assert!(worst < 0.2, "measured speed deviated by {worst} rad/s");
+}
+
+#[test]
+fn a_long_corruption_burst_latches_the_decode_fault_before_the_status_timeout() {
+    let mut h = SimHarness::new(
+        LoopConfig::default(),
+        late_sync_push(),
+        "at=2s corrupt-status=100ms",
+        16,
+    );
+    h.boot_and_start();
+    h.run_until(10_000, |h| h.state() != LoopState::Running)
+        .unwrap();
+    let t_ms = h.ctl.last_sample().time_ns as f64 * 1e-6 - 2000.0;
+    assert_eq!(h.ctl.fault_flags(), fault::DECODE_ERRORS);
+    // Two corrupt frames per cycle: the 21st error arrives ~5.5 ms into the burst.
+    assert!(t_ms > 4.0 && t_ms < 8.0, "{t_ms} ms");
+    h.run_until(4000, |h| h.state() == LoopState::Fault)
+        .unwrap();
+}
+
+#[test]
+fn simulator_moment_saturation_latches_a_fault() {
+    // The threshold must match the sensor's range: the simulated sensor rails at
+    // 150 N·m (sim-hw RollerParams::moment_range_nm), as does the loop's default.
+    let cfg = LoopConfig::default();
+    assert_eq!(cfg.safety.moment_saturation_nm, 150.0);
+    let mut h = SimHarness::new(
+        cfg,
+        late_sync_push(),
+        "at=2s moment-saturate-right=10ms",
+        16,
+    );
+    h.boot_and_start();
+    h.run_until(10_000, |h| h.state() != LoopState::Running)
+        .unwrap();
+    assert_eq!(h.ctl.fault_flags(), fault::MOMENT_SATURATION);
+    assert_eq!(h.state(), LoopState::SafeStop);
+}
