@@ -16,7 +16,7 @@ fn bench(c: &mut Criterion) {
             k = k.wrapping_add(1);
             // A 0.4 s turning push then a coast, restarting from 1 m/s every second.
             let m = if k % 2000 < 800 { 12.0 } else { 0.0 };
-            if k % 2000 == 0 {
+            if k.is_multiple_of(2000) {
                 ire.set_state(start);
             }
             ire.step(black_box(m), black_box(0.7 * m), 5e-4);
@@ -43,7 +43,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             k = k.wrapping_add(1);
             let m = if k % 2000 < 800 { 12.0 } else { 0.0 };
-            if k % 2000 == 0 {
+            if k.is_multiple_of(2000) {
                 wsc.set_state(start);
             }
             wsc.step(black_box(m), black_box(0.7 * m), 5e-4);

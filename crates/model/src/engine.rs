@@ -52,7 +52,10 @@ pub(crate) trait Plant {
     /// Rolling speeds of the two friction elements, whose signs set the friction.
     fn rolling_speeds(&self, s: &ChairState, trig: &CasterTrig) -> [f64; 2];
     /// Friction directions at the start of a step (the standstill rule lives here).
-    fn resolve(&self, s: &ChairState, trig: &CasterTrig, torque: [f64; 2]) -> [Slip; 2];
+    /// May put a chair that is at rest up to rounding exactly at rest first (a WSC
+    /// chair creeping at ~1e-8 m/s with both casters momentarily not rolling would
+    /// otherwise feel no friction and creep forever).
+    fn resolve(&self, s: &mut ChairState, trig: &CasterTrig, torque: [f64; 2]) -> [Slip; 2];
     /// Wheel angular accelerations `[right, left]` with the friction directions frozen.
     fn wheel_accel(
         &self,

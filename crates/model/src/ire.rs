@@ -39,7 +39,7 @@ impl Plant for Ire {
     fn rolling_speeds(&self, s: &ChairState, _trig: &CasterTrig) -> [f64; 2] {
         s.wheel_speed
     }
-    fn resolve(&self, s: &ChairState, _trig: &CasterTrig, torque: [f64; 2]) -> [Slip; 2] {
+    fn resolve(&self, s: &mut ChairState, _trig: &CasterTrig, torque: [f64; 2]) -> [Slip; 2] {
         let mf = self.friction_moment();
         let mut out = [Slip::Free; 2];
         for i in 0..2 {

@@ -60,6 +60,13 @@ impl Wsc {
         j[0] * a[0] + j[1] * a[1] + ad * (dj[0] * v + dj[1] * w)
     }
 
+    /// Every point of the chair out to the casters moves slower than [`REST_SNAP_M_S`].
+    fn is_slow(&self, s: &ChairState) -> bool {
+        let (v, w) = body_speeds(&self.geom, s.wheel_speed);
+        let reach = self.geom.caster_base() + self.geom.rear_track() + self.geom.caster_track();
+        v.abs() <= REST_SNAP_M_S && (w * reach).abs() <= REST_SNAP_M_S
+    }
+
     /// Static friction check at rest: the caster forces f (|fᵢ| ≤ Froll/2) that would
     /// balance the applied force exactly, if they exist.
     fn holds_at_rest(&self, t: &CasterTrig, q: [f64; 2]) -> bool {
@@ -105,9 +112,17 @@ impl Plant for Wsc {
         [j0[0] * v + j0[1] * w, j1[0] * v + j1[1] * w]
     }
 
-    fn resolve(&self, s: &ChairState, t: &CasterTrig, torque: [f64; 2]) -> [Slip; 2] {
+    fn resolve(&self, s: &mut ChairState, t: &CasterTrig, torque: [f64; 2]) -> [Slip; 2] {
         let q = self.applied(torque);
         let fmax = 0.5 * self.dynamics.rolling_resistance();
+        if s.wheel_speed != [0.0, 0.0] {
+            let u = self.rolling_speeds(s, t);
+            if u[0].abs() <= ROLLING_EPS_M_S && u[1].abs() <= ROLLING_EPS_M_S && self.is_slow(s) {
+                // Neither caster rolls and the chair barely moves: it is at rest up to
+                // rounding. Without this it would feel no friction and creep forever.
+                s.wheel_speed = [0.0, 0.0];
+            }
+        }
         if s.wheel_speed == [0.0, 0.0] {
             if self.holds_at_rest(t, q) {
                 return [Slip::Stuck, Slip::Stuck];
@@ -201,9 +216,7 @@ impl Plant for Wsc {
     }
 
     fn settle(&self, s: &mut ChairState) {
-        let (v, w) = body_speeds(&self.geom, s.wheel_speed);
-        let reach = self.geom.caster_base() + self.geom.rear_track() + self.geom.caster_track();
-        if v.abs() <= REST_SNAP_M_S && (w * reach).abs() <= REST_SNAP_M_S {
+        if self.is_slow(s) {
             s.wheel_speed = [0.0, 0.0];
         }
     }

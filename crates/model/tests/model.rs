@@ -269,6 +269,51 @@ fn caster_can_roll_backward_in_tight_turn_while_chair_goes_forward() {
 }
 
 #[test]
+fn creeping_chair_with_both_casters_not_rolling_comes_to_rest() {
+    // Found by the property test: after these pushes the coast-down reaches a pose where
+    // the chair creeps at ~3e-8 m/s with both casters' rolling speeds below 1e-9 m/s.
+    // With no friction felt there, the chair crept for ever; it must come to rest.
+    let g = ergo_model::ChairGeometry::new(
+        0.33157230836182977,
+        0.5573829998066021,
+        0.39452573091461485,
+        0.37065257208650887,
+        0.07944035109396805,
+    )
+    .unwrap();
+    let d =
+        ergo_model::ChairDynamics::new(63.41391488735189, 8.630690047559648, 15.471358156144026)
+            .unwrap();
+    let mut m = WscModel::new(g, d);
+    let dt = 1.0 / 2000.0;
+    let pushes = [
+        (26.957288550359333, 26.850843134665194, 0.5858178014563018),
+        (51.02710850427102, -34.132729953452134, 0.3475762174749585),
+        (-31.26760179996669, 2.7559098210227835, 0.14986520877882736),
+        (45.84760918948686, -34.49571768466797, 0.24171720361323687),
+        (-29.6718069094034, 10.262112546869647, 0.36749016299517323),
+    ];
+    for (r, l, dur) in pushes {
+        for _ in 0..(dur / dt) as usize {
+            m.step(r, l, dt);
+        }
+    }
+    let mut steps = 0;
+    while m.wheel_speeds() != [0.0, 0.0] && steps < 120 * 2000 {
+        m.step(0.0, 0.0, dt);
+        steps += 1;
+    }
+    assert_eq!(m.wheel_speeds(), [0.0, 0.0], "still moving after 120 s");
+    // Once at rest it stays exactly at rest.
+    let before = *m.state();
+    for _ in 0..2000 {
+        m.step(0.0, 0.0, dt);
+    }
+    assert_eq!(m.state().wheel_speed, before.wheel_speed);
+    assert_eq!(m.state().pose.x_m, before.pose.x_m);
+}
+
+#[test]
 fn kinetic_energy_never_increases_without_moment() {
     for kind in [ModelKind::Ire, ModelKind::Wsc] {
         for (wr, wl, a0, a1) in [
