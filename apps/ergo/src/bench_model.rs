@@ -48,7 +48,11 @@ fn bench(kind: ModelKind, steps: u64) -> StepTiming {
         let t0 = Instant::now();
         for _ in 0..BATCH {
             let phase = k % 2400;
-            let (r, l) = if phase < 800 { (24.0, 16.0) } else { (0.0, 0.0) };
+            let (r, l) = if phase < 800 {
+                (24.0, 16.0)
+            } else {
+                (0.0, 0.0)
+            };
             m.step(black_box(r), black_box(l), dt);
             k += 1;
         }
@@ -58,7 +62,10 @@ fn bench(kind: ModelKind, steps: u64) -> StepTiming {
     black_box(m.state());
     per_step.sort_by(f64::total_cmp);
     let p99 = per_step[((per_step.len() as f64 * 0.99) as usize).min(per_step.len() - 1)];
-    StepTiming { mean_ns: total / (batches * BATCH) as f64, p99_ns: p99 }
+    StepTiming {
+        mean_ns: total / (batches * BATCH) as f64,
+        p99_ns: p99,
+    }
 }
 
 /// Runs the subcommand.
@@ -82,9 +89,18 @@ pub fn run(a: Args) -> Result<(), CliError> {
             })
         );
     } else {
-        println!("model step time over {} steps each (2 kHz push/coast profile with a turn)", a.steps);
-        println!("  IRE: mean {:7.1} ns   p99 {:7.1} ns", ire.mean_ns, ire.p99_ns);
-        println!("  WSC: mean {:7.1} ns   p99 {:7.1} ns", wsc.mean_ns, wsc.p99_ns);
+        println!(
+            "model step time over {} steps each (2 kHz push/coast profile with a turn)",
+            a.steps
+        );
+        println!(
+            "  IRE: mean {:7.1} ns   p99 {:7.1} ns",
+            ire.mean_ns, ire.p99_ns
+        );
+        println!(
+            "  WSC: mean {:7.1} ns   p99 {:7.1} ns",
+            wsc.mean_ns, wsc.p99_ns
+        );
         println!(
             "  WSC mean is {:.4} % of a 2 kHz cycle (500 µs)",
             wsc.mean_ns / 500_000.0 * 100.0

@@ -15,7 +15,11 @@ use clap::{Parser, Subcommand};
 use cli_error::CliError;
 
 #[derive(Parser)]
-#[command(name = "ergo", version, about = "Tools for the ergod wheelchair roller ergometer")]
+#[command(
+    name = "ergo",
+    version,
+    about = "Tools for the ergod wheelchair roller ergometer"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

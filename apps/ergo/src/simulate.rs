@@ -82,7 +82,11 @@ pub fn read_moments(path: &Path) -> Result<Vec<MomentSample>, CliError> {
             ))
         })
     };
-    let (ct, cr, cl) = (col("time_s")?, col("torque_right_nm")?, col("torque_left_nm")?);
+    let (ct, cr, cl) = (
+        col("time_s")?,
+        col("torque_right_nm")?,
+        col("torque_left_nm")?,
+    );
     let mut out = Vec::new();
     for rec in rd.records() {
         let rec = rec.map_err(|e| CliError::usage(format!("{name}: {}", csv_cause(&e))))?;
@@ -92,10 +96,14 @@ pub fn read_moments(path: &Path) -> Result<Vec<MomentSample>, CliError> {
                 CliError::usage(format!("{name}:{line}: row has no `{what}` value"))
             })?;
             let v: f64 = raw.parse().map_err(|_| {
-                CliError::usage(format!("{name}:{line}: `{what}` = \"{raw}\" is not a number"))
+                CliError::usage(format!(
+                    "{name}:{line}: `{what}` = \"{raw}\" is not a number"
+                ))
             })?;
             if !v.is_finite() {
-                return Err(CliError::usage(format!("{name}:{line}: `{what}` = {raw} is not finite")));
+                return Err(CliError::usage(format!(
+                    "{name}:{line}: `{what}` = {raw} is not finite"
+                )));
             }
             Ok(v)
         };
@@ -116,7 +124,9 @@ pub fn read_moments(path: &Path) -> Result<Vec<MomentSample>, CliError> {
         out.push(s);
     }
     if out.is_empty() {
-        return Err(CliError::usage(format!("{name}: no data rows after the header")));
+        return Err(CliError::usage(format!(
+            "{name}: no data rows after the header"
+        )));
     }
     Ok(out)
 }
@@ -157,10 +167,15 @@ pub const OUTPUT_HEADER: &str =
 /// Runs the subcommand.
 pub fn run(a: Args) -> Result<(), CliError> {
     if !(a.rate.is_finite() && a.rate > 0.0) {
-        return Err(CliError::usage(format!("--rate {} must be a positive number of Hz", a.rate)));
+        return Err(CliError::usage(format!(
+            "--rate {} must be a positive number of Hz",
+            a.rate
+        )));
     }
     if !a.initial_speed.is_finite() {
-        return Err(CliError::usage("--initial-speed must be a finite number of m/s"));
+        return Err(CliError::usage(
+            "--initial-speed must be a finite number of m/s",
+        ));
     }
     let cfg = ergo_config::load_model_config(&a.config)?;
     for w in &cfg.warnings {

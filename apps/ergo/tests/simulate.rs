@@ -17,7 +17,10 @@ fn dir(name: &str) -> PathBuf {
 }
 
 fn ergo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ergo")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_ergo"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 /// Writes config + input, runs simulate, returns (output, csv text).
@@ -52,14 +55,21 @@ fn push_csv(rows: usize, dt: f64) -> String {
 }
 
 fn parse(text: &str) -> Vec<Vec<f64>> {
-    text.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect()
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect()
 }
 
 #[test]
 fn output_matches_the_model_stepped_directly() {
     let input = push_csv(481, 1.0 / 240.0);
     let (out, text) = simulate("ok", CONFIG, &input, &["--model", "wsc", "--rate", "2000"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(
         text.lines().next().unwrap(),
         "time_s,omega_right_rad_s,omega_left_rad_s,caster_right_rad,caster_left_rad,x_m,y_m,phi_rad"
@@ -81,9 +91,20 @@ fn output_matches_the_model_stepped_directly() {
             m.step(mr, 0.6 * mr, span / n as f64);
         }
         let s = m.state();
-        let want = [s.wheel_speed[0], s.wheel_speed[1], s.caster_angle[0], s.caster_angle[1], s.pose.x_m, s.pose.y_m, s.pose.phi_rad];
+        let want = [
+            s.wheel_speed[0],
+            s.wheel_speed[1],
+            s.caster_angle[0],
+            s.caster_angle[1],
+            s.pose.x_m,
+            s.pose.y_m,
+            s.pose.phi_rad,
+        ];
         for (a, b) in row[1..].iter().zip(want) {
-            assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "row {k}: {a} vs {b}");
+            assert!(
+                (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                "row {k}: {a} vs {b}"
+            );
         }
     }
     // Right pushed harder: a left turn.
@@ -93,14 +114,27 @@ fn output_matches_the_model_stepped_directly() {
 #[test]
 fn initial_speed_and_ire() {
     let input = "time_s,torque_right_nm,torque_left_nm\n0,0,0\n0.5,0,0\n";
-    let (out, text) = simulate("v0", CONFIG, input, &["--model", "ire", "--initial-speed", "1.2"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (out, text) = simulate(
+        "v0",
+        CONFIG,
+        input,
+        &["--model", "ire", "--initial-speed", "1.2"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let rows = parse(&text);
     assert_eq!(rows[0][1], 1.2 / 0.30);
     assert_eq!(rows[0][2], 1.2 / 0.30);
     // Coast: θ̇ = v0/rR − Froll/(m rR)·t exactly (constant deceleration).
     let want = 1.2 / 0.3 - 14.0 / (99.0 * 0.3) * 0.5;
-    assert!((rows[1][1] - want).abs() < 1e-12, "{} vs {want}", rows[1][1]);
+    assert!(
+        (rows[1][1] - want).abs() < 1e-12,
+        "{} vs {want}",
+        rows[1][1]
+    );
 }
 
 fn expect_usage_error(name: &str, config: &str, input: &str, needles: &[&str]) {
@@ -116,7 +150,12 @@ fn expect_usage_error(name: &str, config: &str, input: &str, needles: &[&str]) {
 
 #[test]
 fn bad_inputs_exit_2_with_one_clear_line() {
-    expect_usage_error("nocol", CONFIG, "time_s,torque_right_nm\n0,1\n", &["missing column `torque_left_nm`"]);
+    expect_usage_error(
+        "nocol",
+        CONFIG,
+        "time_s,torque_right_nm\n0,1\n",
+        &["missing column `torque_left_nm`"],
+    );
     expect_usage_error(
         "nonnum",
         CONFIG,
@@ -142,7 +181,12 @@ fn bad_inputs_exit_2_with_one_clear_line() {
         &["in.csv:4", "strictly increase"],
     );
     expect_usage_error("empty", CONFIG, "", &["in.csv"]);
-    expect_usage_error("headeronly", CONFIG, "time_s,torque_right_nm,torque_left_nm\n", &["no data rows"]);
+    expect_usage_error(
+        "headeronly",
+        CONFIG,
+        "time_s,torque_right_nm,torque_left_nm\n",
+        &["no data rows"],
+    );
     expect_usage_error(
         "badcfg",
         &CONFIG.replace("caster_trail = 0.05", "caster_trail = 0"),
@@ -159,7 +203,15 @@ fn bad_inputs_exit_2_with_one_clear_line() {
 
 #[test]
 fn missing_files_exit_2() {
-    let out = ergo(&["simulate", "--config", "/nonexistent/user.toml", "--input", "x.csv", "--output", "y.csv"]);
+    let out = ergo(&[
+        "simulate",
+        "--config",
+        "/nonexistent/user.toml",
+        "--input",
+        "x.csv",
+        "--output",
+        "y.csv",
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/user.toml"));
     let d = dir("noinput");

@@ -130,6 +130,10 @@ fn cases<T: CanTransport>() -> Vec<(&'static str, CaseFn<T>)> {
             flood_never_blocks::<T>,
         ),
         ("counters_track_traffic", counters_track_traffic::<T>),
+        (
+            "receive_timestamps_consistent",
+            receive_timestamps_consistent::<T>,
+        ),
     ]
 }
 
@@ -524,7 +528,25 @@ fn flood_never_blocks<T: CanTransport>(
             after.tx_dropped - before.tx_dropped
         ));
     }
-    let got = drain(b, o, Duration::from_millis(300))?;
+    let b0 = b.counters();
+    let mut got = drain(b, o, Duration::from_millis(300))?;
+    // A marker after the flood: a SocketCAN receiver reports the kernel's queue drops
+    // (SO_RXQ_OVFL) with the next frame that is queued.
+    let marker = seq_frame(u32::MAX);
+    send_ok(a, &marker)?;
+    let tail = drain(b, o, Duration::from_millis(300))?;
+    if tail
+        .last()
+        .map(|f| f.data[..4] != [0xFF; 4])
+        .unwrap_or(true)
+    {
+        return Err(format!(
+            "marker after the flood not received last ({} frames)",
+            tail.len()
+        ));
+    }
+    got.extend_from_slice(&tail[..tail.len() - 1]);
+    let overflow = b.counters().rx_overflow_dropped - b0.rx_overflow_dropped;
     if got.len() as u64 > ok {
         return Err(format!(
             "received {} frames but only {ok} were sent",
@@ -533,6 +555,14 @@ fn flood_never_blocks<T: CanTransport>(
     }
     if got.is_empty() {
         return Err("flood: nothing arrived".into());
+    }
+    // Every accepted frame was received or (at most) counted as a receiver overflow;
+    // frames lost elsewhere in the kernel (netdev backlog) are in neither.
+    if got.len() as u64 + overflow > ok {
+        return Err(format!(
+            "received {} + overflow-dropped {overflow} > {ok} accepted",
+            got.len()
+        ));
     }
     let mut last: Option<u32> = None;
     for f in &got {
@@ -547,10 +577,54 @@ fn flood_never_blocks<T: CanTransport>(
         last = Some(n);
     }
     Ok(format!(
-        "{} sent: {ok} accepted, {dropped} dropped+counted, {} received",
+        "{} sent: {ok} accepted, {dropped} dropped+counted at the sender, {} received, \
+         {overflow} counted as receive-queue overflow",
         o.flood_frames,
         got.len()
     ))
+}
+
+fn receive_timestamps_consistent<T: CanTransport>(
+    a: &mut T,
+    b: &mut T,
+    o: &Options,
+) -> Result<String, String> {
+    // A transport either stamps every frame or none; stamps never go backwards.
+    let mut stamps = Vec::new();
+    for i in 0..20 {
+        send_ok(a, &seq_frame(i))?;
+        let start = Instant::now();
+        loop {
+            match b.try_recv() {
+                Ok(Some(r @ Received::Frame { .. })) => {
+                    stamps.push(r.timestamp());
+                    break;
+                }
+                Ok(Some(Received::BusError(e))) => return Err(format!("bus error {e:?}")),
+                Ok(None) if start.elapsed() > o.max_wait => {
+                    return Err(format!("no frame within {:?}", o.max_wait))
+                }
+                Ok(None) => std::thread::sleep(o.poll_interval),
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+    }
+    let some = stamps.iter().filter(|t| t.is_some()).count();
+    if some != 0 && some != stamps.len() {
+        return Err(format!("{some} of {} frames had a timestamp", stamps.len()));
+    }
+    for w in stamps.windows(2) {
+        if let (Some(x), Some(y)) = (w[0], w[1]) {
+            if y < x {
+                return Err(format!("timestamp went backwards: {x:?} then {y:?}"));
+            }
+        }
+    }
+    Ok(if some == 0 {
+        "transport gives no timestamps".into()
+    } else {
+        "every frame stamped, monotonic".into()
+    })
 }
 
 fn counters_track_traffic<T: CanTransport>(

@@ -7,7 +7,12 @@
 //! * all error classes enabled (`CAN_ERR_MASK`) and decoded into [`BusErrorEvent`]s
 //!   without allocation (the crate's `CanError` builds a vector of causes);
 //! * `SO_TIMESTAMPNS` kernel receive timestamps when configured;
+//! * `SO_RXQ_OVFL`: frames the kernel dropped because this socket's receive queue was
+//!   full are counted in [`TransportCounters::rx_overflow_dropped`];
 //! * a `CAN_RAW_FD_FRAMES` socket when CAN FD is configured.
+//!
+//! Receiving uses one `recvmsg(2)` per frame into stack buffers (no allocation, also
+//! on errors); sending uses the crate's `write_frame`.
 
 use crate::transport::{
     BusErrorEvent, BusErrorFlags, CanTransport, Received, RecvError, SendError, TransportCounters,
@@ -15,11 +20,11 @@ use crate::transport::{
 use core::time::Duration;
 use ergo_can_codec::CanFrame;
 use socketcan::{
-    CanAnyFrame, CanDataFrame, CanErrorFrame, CanFdFrame, CanFdSocket, CanSocket, EmbeddedFrame,
-    ExtendedId, Frame, Id, Socket, SocketOptions, StandardId,
+    CanDataFrame, CanFdFrame, CanFdSocket, CanSocket, EmbeddedFrame, ExtendedId, Id, Socket,
+    SocketOptions, StandardId,
 };
 use std::io;
-use std::time::SystemTime;
+use std::os::fd::{AsRawFd, RawFd};
 
 /// How to open a SocketCAN interface.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -39,6 +44,11 @@ pub struct SocketCanConfig {
     pub receive_own: bool,
     /// Acceptance filters `(id, mask)`; empty = accept everything.
     pub filters: Vec<(u32, u32)>,
+    /// Receive buffer size (`SO_RCVBUF`, bytes; the kernel doubles it and applies
+    /// `net.core.rmem_max`). `None` = kernel default, which holds only a few hundred
+    /// frames: a loop that stalls longer than that loses the newest frames (counted in
+    /// `rx_overflow_dropped`).
+    pub rcvbuf_bytes: Option<usize>,
 }
 
 impl SocketCanConfig {
@@ -53,6 +63,7 @@ impl SocketCanConfig {
             loopback: true,
             receive_own: false,
             filters: Vec::new(),
+            rcvbuf_bytes: None,
         }
     }
 
@@ -113,7 +124,6 @@ enum Sock {
 pub struct SocketCanTransport {
     sock: Sock,
     iface: String,
-    timestamps: bool,
     counters: TransportCounters,
 }
 
@@ -169,6 +179,19 @@ fn configure<S: Socket + SocketOptions>(s: &S, cfg: &SocketCanConfig) -> Result<
     if cfg.timestamps {
         setup(i, "enable SO_TIMESTAMPNS", s.set_recv_timestamp(true))?;
     }
+    setup(
+        i,
+        "enable SO_RXQ_OVFL",
+        s.set_socket_option_int(libc::SOL_SOCKET, SO_RXQ_OVFL, 1),
+    )?;
+    if let Some(bytes) = cfg.rcvbuf_bytes {
+        let v = libc::c_int::try_from(bytes).unwrap_or(libc::c_int::MAX);
+        setup(
+            i,
+            "set SO_RCVBUF",
+            s.set_socket_option_int(libc::SOL_SOCKET, libc::SO_RCVBUF, v),
+        )?;
+    }
     if !cfg.filters.is_empty() {
         let filters: Vec<socketcan::CanFilter> = cfg
             .filters
@@ -222,7 +245,6 @@ impl SocketCanTransport {
         Ok(SocketCanTransport {
             sock,
             iface,
-            timestamps: cfg.timestamps,
             counters: TransportCounters::default(),
         })
     }
@@ -240,28 +262,76 @@ impl SocketCanTransport {
         e
     }
 
-    fn read_one(&self) -> io::Result<(CanAnyFrame, Option<Duration>)> {
-        let to_dur =
-            |t: Option<SystemTime>| t.and_then(|t| t.duration_since(SystemTime::UNIX_EPOCH).ok());
+    fn fd(&self) -> RawFd {
         match &self.sock {
-            Sock::Classic(s) => {
-                if self.timestamps {
-                    let (f, ts) = s.read_frame_with_timestamps()?;
-                    Ok((f.into(), to_dur(ts.socket)))
-                } else {
-                    Ok((s.read_frame()?.into(), None))
-                }
-            }
-            Sock::Fd(s) => {
-                if self.timestamps {
-                    let (f, ts) = s.read_frame_with_timestamps()?;
-                    Ok((f, to_dur(ts.socket)))
-                } else {
-                    Ok((s.read_frame()?, None))
-                }
-            }
+            Sock::Classic(s) => s.as_raw_fd(),
+            Sock::Fd(s) => s.as_raw_fd(),
         }
     }
+}
+
+/// `SO_RXQ_OVFL` (40 on every Linux architecture except alpha/mips/parisc/sparc, which
+/// the daemon does not target).
+const SO_RXQ_OVFL: libc::c_int = 40;
+/// `struct can_frame` size on the wire of a raw socket.
+const CAN_MTU: usize = 16;
+/// `struct canfd_frame` size.
+const CANFD_MTU: usize = 72;
+const CAN_EFF_FLAG: u32 = 0x8000_0000;
+const CAN_RTR_FLAG: u32 = 0x4000_0000;
+const CAN_ERR_FLAG: u32 = 0x2000_0000;
+const CAN_EFF_MASK: u32 = 0x1FFF_FFFF;
+const CAN_SFF_MASK: u32 = 0x0000_07FF;
+const CANFD_BRS: u8 = 0x01;
+
+#[repr(C, align(8))]
+struct FrameBuf([u8; CANFD_MTU]);
+
+#[repr(C, align(8))]
+struct CtrlBuf([u8; 128]);
+
+/// One `recvmsg` (non-blocking): bytes read, `SO_TIMESTAMPNS` time, `SO_RXQ_OVFL`
+/// cumulative drop count of the socket.
+fn recv_raw(fd: RawFd, buf: &mut FrameBuf) -> io::Result<(usize, Option<Duration>, Option<u32>)> {
+    let mut iov = libc::iovec {
+        iov_base: buf.0.as_mut_ptr().cast(),
+        iov_len: buf.0.len(),
+    };
+    let mut ctrl = CtrlBuf([0; 128]);
+    // SAFETY: msghdr is plain data; all-zero is a valid empty header.
+    let mut msg: libc::msghdr = unsafe { core::mem::zeroed() };
+    msg.msg_iov = &mut iov;
+    msg.msg_iovlen = 1;
+    msg.msg_control = ctrl.0.as_mut_ptr().cast();
+    msg.msg_controllen = ctrl.0.len() as _;
+    // SAFETY: iov and control buffer outlive the call and their lengths are correct.
+    let n = unsafe { libc::recvmsg(fd, &mut msg, libc::MSG_DONTWAIT) };
+    if n < 0 {
+        return Err(io::Error::last_os_error());
+    }
+    let mut ts = None;
+    let mut drops = None;
+    // SAFETY: walking the control messages the kernel wrote into `ctrl`, with the
+    // CMSG_* macros and length checks before each read.
+    unsafe {
+        let ts_len = libc::CMSG_LEN(core::mem::size_of::<libc::timespec>() as u32) as usize;
+        let u32_len = libc::CMSG_LEN(core::mem::size_of::<u32>() as u32) as usize;
+        let mut c = libc::CMSG_FIRSTHDR(&msg);
+        while !c.is_null() {
+            let (level, ty, len) = ((*c).cmsg_level, (*c).cmsg_type, (*c).cmsg_len as usize);
+            let data = libc::CMSG_DATA(c);
+            if level == libc::SOL_SOCKET && ty == libc::SO_TIMESTAMPNS && len >= ts_len {
+                let t: libc::timespec = core::ptr::read_unaligned(data.cast());
+                if t.tv_sec >= 0 && (0..1_000_000_000).contains(&t.tv_nsec) {
+                    ts = Some(Duration::new(t.tv_sec as u64, t.tv_nsec as u32));
+                }
+            } else if level == libc::SOL_SOCKET && ty == SO_RXQ_OVFL && len >= u32_len {
+                drops = Some(core::ptr::read_unaligned(data.cast::<u32>()));
+            }
+            c = libc::CMSG_NXTHDR(&msg, c);
+        }
+    }
+    Ok((n as usize, ts, drops))
 }
 
 fn to_id(frame: &CanFrame) -> Option<Id> {
@@ -360,14 +430,6 @@ pub fn decode_error_frame(
     }
 }
 
-fn error_event(e: &CanErrorFrame, ts: Option<Duration>) -> BusErrorEvent {
-    let mut d = [0u8; 8];
-    let src = e.data();
-    let n = src.len().min(8);
-    d[..n].copy_from_slice(&src[..n]);
-    decode_error_frame(e.error_bits(), &d, ts)
-}
-
 fn data_frame(id: u32, extended: bool, fd: bool, brs: bool, data: &[u8]) -> CanFrame {
     let mut f = CanFrame {
         id,
@@ -428,14 +490,15 @@ impl CanTransport for SocketCanTransport {
     }
 
     fn try_recv(&mut self) -> Result<Option<Received>, RecvError> {
+        let fd = self.fd();
+        let mut buf = FrameBuf([0; CANFD_MTU]);
         // Bounded: skip at most this many unusable (remote) frames per call.
         for _ in 0..64 {
-            let (any, ts) = match self.read_one() {
+            let (n, ts, drops) = match recv_raw(fd, &mut buf) {
                 Ok(v) => v,
                 Err(e) => {
                     return match e.raw_os_error() {
-                        Some(libc::EAGAIN) => Ok(None),
-                        _ if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
+                        Some(libc::EAGAIN) | Some(libc::EINTR) => Ok(None),
                         Some(libc::ENETDOWN) => {
                             self.counters.rx_errors += 1;
                             Err(RecvError::NetworkDown)
@@ -451,23 +514,37 @@ impl CanTransport for SocketCanTransport {
                     };
                 }
             };
-            let frame = match any {
-                CanAnyFrame::Normal(f) => {
-                    data_frame(f.raw_id(), f.is_extended(), false, false, f.data())
-                }
-                CanAnyFrame::Fd(f) => {
-                    data_frame(f.raw_id(), f.is_extended(), true, f.is_brs(), f.data())
-                }
-                CanAnyFrame::Error(e) => {
-                    let ev = error_event(&e, ts);
-                    self.counters.count_bus_error(ev.flags);
-                    return Ok(Some(Received::BusError(ev)));
-                }
-                CanAnyFrame::Remote(_) => {
-                    self.counters.rx_ignored += 1;
-                    continue;
+            if let Some(d) = drops {
+                // Cumulative per socket; u32 in the kernel.
+                self.counters.rx_overflow_dropped = self.counters.rx_overflow_dropped.max(d as u64);
+            }
+            let b = &buf.0;
+            let is_fd = match n {
+                CAN_MTU => false,
+                CANFD_MTU => true,
+                _ => {
+                    self.counters.rx_errors += 1;
+                    return Err(RecvError::Malformed);
                 }
             };
+            let can_id = u32::from_ne_bytes([b[0], b[1], b[2], b[3]]);
+            let max_len = if is_fd { 64 } else { 8 };
+            let len = (b[4] as usize).min(max_len);
+            if can_id & CAN_ERR_FLAG != 0 {
+                let mut d = [0u8; 8];
+                d.copy_from_slice(&b[8..16]);
+                let ev = decode_error_frame(can_id & CAN_EFF_MASK, &d, ts);
+                self.counters.count_bus_error(ev.flags);
+                return Ok(Some(Received::BusError(ev)));
+            }
+            if can_id & CAN_RTR_FLAG != 0 {
+                self.counters.rx_ignored += 1;
+                continue;
+            }
+            let extended = can_id & CAN_EFF_FLAG != 0;
+            let id = can_id & if extended { CAN_EFF_MASK } else { CAN_SFF_MASK };
+            let brs = is_fd && b[5] & CANFD_BRS != 0;
+            let frame = data_frame(id, extended, is_fd, brs, &b[8..8 + len]);
             self.counters.rx_frames += 1;
             return Ok(Some(Received::Frame {
                 frame,

@@ -171,6 +171,10 @@ pub struct TransportCounters {
     pub rx_frames: u64,
     /// Receive failures (OS errors, malformed kernel frames).
     pub rx_errors: u64,
+    /// Frames the kernel dropped because the receive queue was full (SocketCAN
+    /// `SO_RXQ_OVFL`; reported with the next frame that does get queued). Always 0
+    /// for the in-process transport, whose full ring refuses at the sender instead.
+    pub rx_overflow_dropped: u64,
     /// Received frames skipped because the protocol does not use them (remote frames).
     pub rx_ignored: u64,
     /// Error frames / bus error events received.

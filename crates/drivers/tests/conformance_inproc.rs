@@ -33,12 +33,13 @@ case_tests!(
     corruption_passes_transport_and_codec_rejects,
     flood_never_blocks_drops_are_counted,
     counters_track_traffic,
+    receive_timestamps_consistent,
 );
 
 #[test]
 fn every_case_has_a_test_here() {
     // Keeps the macro list above in sync with the suite.
-    assert_eq!(conformance::case_names().len(), 10);
+    assert_eq!(conformance::case_names().len(), 11);
 }
 
 #[test]
@@ -46,7 +47,7 @@ fn run_all_passes_and_reports_summary() {
     let report = conformance::run_all(|| inproc::pair(64), &opts());
     assert!(report.all_passed(), "{report}");
     assert!(
-        report.to_string().ends_with("10 passed, 0 failed"),
+        report.to_string().ends_with("11 passed, 0 failed"),
         "{report}"
     );
 }

@@ -263,7 +263,13 @@ pub struct User {
     tracker: Option<PathTracker>,
     replay_idx: usize,
     last: [f64; 2],
+    /// Steering decision of the path user and when it was taken (a person re-decides
+    /// at most every millisecond; the envelope and felt pose still update each call).
+    steer: Option<(f64, f64)>,
 }
+
+/// How often the path user re-plans its steering, s.
+const STEER_INTERVAL_S: f64 = 1e-3;
 
 impl User {
     /// A user following `scenario` on a chair of `geometry` (for the felt kinematics).
@@ -280,6 +286,7 @@ impl User {
             tracker,
             replay_idx: 0,
             last: [0.0; 2],
+            steer: None,
         }
     }
 
@@ -389,21 +396,34 @@ impl User {
         let Some(tracker) = self.tracker.as_mut() else {
             return [0.0, 0.0];
         };
-        let pose = self.pose;
-        let look = tracker.update(pose.x_m, pose.y_m, p.lookahead_m);
-        let Some((lx, ly)) = look else {
+        let steer = match self.steer {
+            Some((t0, st)) if t_s - t0 < STEER_INTERVAL_S && t_s >= t0 => Some(st),
+            _ => {
+                let pose = self.pose;
+                match tracker.update(pose.x_m, pose.y_m, p.lookahead_m) {
+                    None => None,
+                    Some((lx, ly)) => {
+                        // Pure pursuit: curvature of the arc through the look-ahead point.
+                        let (s, c) = pose.phi_rad.sin_cos();
+                        let dx = lx - pose.x_m;
+                        let dy = ly - pose.y_m;
+                        let by = -s * dx + c * dy;
+                        let d2 = (dx * dx + dy * dy).max(1e-6);
+                        let kappa = 2.0 * by / d2;
+                        let w_des = kappa * v.max(0.3);
+                        let st =
+                            (p.yaw_gain_nm_s * (w_des - w)).clamp(-p.max_steer_nm, p.max_steer_nm);
+                        self.steer = Some((t_s, st));
+                        Some(st)
+                    }
+                }
+            }
+        };
+        let Some(steer) = steer else {
             // Course finished: hands brake both wheels gently to a stop.
+            self.steer = None;
             return [brake(felt_speed[0], 8.0), brake(felt_speed[1], 8.0)];
         };
-        // Pure pursuit: curvature of the arc through the look-ahead point.
-        let (s, c) = pose.phi_rad.sin_cos();
-        let dx = lx - pose.x_m;
-        let dy = ly - pose.y_m;
-        let by = -s * dx + c * dy;
-        let d2 = (dx * dx + dy * dy).max(1e-6);
-        let kappa = 2.0 * by / d2;
-        let w_des = kappa * v.max(0.3);
-        let steer = (p.yaw_gain_nm_s * (w_des - w)).clamp(-p.max_steer_nm, p.max_steer_nm);
         let (e, peak) = self.cadence.envelope(&p.push, t_s, v);
         if e > 0.0 {
             // Hands on both rims: push, the outer hand harder.
