@@ -20,7 +20,7 @@ use ergo_rt_loop::alloc_count;
 use ergo_rt_loop::rt::{self, RtConfig, RunLimit};
 use ergo_rt_loop::{
     command_queue, fault, ControlLoop, HistogramSnapshot, LoopCommand, LoopConfig, LoopState,
-    NullSink, SafetyLimits,
+    NullSink,
 };
 use ergo_sim_hw::{Ergometer, ErgometerConfig, FaultScript, Scenario};
 
@@ -74,45 +74,15 @@ fn default_model() -> (ChairGeometry, ChairDynamics) {
     )
 }
 
-/// The loop's configuration from `ergod`'s validated file (same mapping as ergod).
+/// The loop's configuration from `ergod`'s validated file: ergod's own mapping, so the
+/// bench runs exactly the loop the daemon would.
 fn from_daemon(cfg: &DaemonConfig) -> (LoopConfig, RtConfig) {
-    let s = &cfg.safety;
-    let d = SafetyLimits::default();
-    let lc = LoopConfig {
-        rate_hz: cfg.loop_.rate.hz(),
-        counts_per_wheel_rev: cfg.can.counts_per_wheel_rev,
-        heartbeat_hz: cfg.can.heartbeat_hz,
-        calibration_s: cfg.loop_.calibration_ms as f64 / 1000.0,
-        safety: SafetyLimits {
-            max_wheel_speed_rad_s: s.max_wheel_speed_rad_s,
-            max_accel_rad_s2: s.max_accel_rad_s2,
-            status_timeout_s: s.status_timeout_ms as f64 / 1000.0,
-            safe_stop_decel_rad_s2: s.safe_stop_decel_rad_s2,
-            drive_watchdog_ms: s.drive_watchdog_ms,
-            max_frame_errors_per_s: s.max_frame_errors_per_s,
-            max_missed_deadlines_per_s: s.max_missed_deadlines_per_s,
-            moment_saturation_nm: s.moment_saturation_nm,
-            ..d
-        },
-    };
     let rt = RtConfig {
         priority: cfg.loop_.priority,
         core: cfg.loop_.core,
         ..RtConfig::default()
     };
-    (lc, rt)
-}
-
-/// Moves the scripted user's first push after start-up and calibration.
-fn delay_user(sc: &mut Scenario, delay_s: f64) {
-    match sc {
-        Scenario::SyncPush(p) => p.start_s += delay_s,
-        Scenario::Fig3Path(p) => p.push.start_s += delay_s,
-        Scenario::UnilateralPush { start_s, .. } | Scenario::CoastDown { start_s, .. } => {
-            *start_s += delay_s
-        }
-        _ => {}
-    }
+    (ergod::daemon::loop_config(cfg), rt)
 }
 
 fn setup(a: &Args) -> Result<Setup, CliError> {
@@ -174,7 +144,7 @@ fn setup(a: &Args) -> Result<Setup, CliError> {
         .map_err(|e| CliError::usage(format!("{source}: {e}")))?;
     let mut scenario = Scenario::parse(&scenario_name, false)
         .map_err(|e| CliError::usage(format!("{source}: hardware.scenario: {e}")))?;
-    delay_user(&mut scenario, loop_cfg.calibration_s + 1.0);
+    ergod::hardware::delay_scenario(&mut scenario, loop_cfg.calibration_s + 1.0);
     let faults = FaultScript::parse(&faults_text)
         .map_err(|e| CliError::usage(format!("{source}: hardware.faults: {e}")))?;
     Ok(Setup {

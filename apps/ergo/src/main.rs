@@ -14,6 +14,12 @@ mod validate;
 use clap::{Parser, Subcommand};
 use cli_error::CliError;
 
+// Counts allocations per thread so `ergo bench loop` can report that the loop thread
+// allocates nothing after warm-up (as ergod does). One relaxed atomic add per
+// allocation; nothing else changes.
+#[global_allocator]
+static ALLOC: ergo_rt_loop::alloc_count::CountingAlloc = ergo_rt_loop::alloc_count::CountingAlloc;
+
 #[derive(Parser)]
 #[command(
     name = "ergo",
