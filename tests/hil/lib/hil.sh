@@ -159,6 +159,19 @@ hil_candump_stop() {
 }
 
 # hil_assert_eq ACTUAL EXPECTED WHAT
+# hil_check FILE MESSAGE COMMAND...: runs COMMAND with its output in FILE (and shown),
+# failing the scenario with MESSAGE and the output if COMMAND fails. (A pipe into tee
+# would report tee's exit status and hide the command's.)
+hil_check() {
+    _f=$1
+    _m=$2
+    shift 2
+    _rc=0
+    "$@" >"$_f" 2>&1 || _rc=$?
+    cat "$_f"
+    [ "$_rc" = 0 ] || hil_fail "$_m: $(cat "$_f")"
+}
+
 hil_assert_eq() {
     [ "$1" = "$2" ] || hil_fail "$3: got '$1', expected '$2'"
 }

@@ -2,8 +2,10 @@
 #
 # The daemon runs its real-time loop on the wall clock. In the QEMU/TCG VM (no KVM, ~10x
 # slower) deadlines are missed and status frames arrive in bursts, so there the
-# configuration widens the two timing tolerances (status timeout 100 ms, the longest
-# ergod accepts; 1000 missed deadlines/s); natively the file's own limits (20 ms, 50/s)
+# configuration widens the three timing tolerances (status timeout 100 ms, the longest
+# ergod accepts; 1000 missed deadlines/s; the drives' command watchdog 500 ms, since
+# the emulated loop stalls for more than 50 ms now and then and the drives then stop
+# the rollers, as they should); natively the file's own limits (20 ms, 50/s, 50 ms)
 # apply. Every assertion counts cycles, frames or simulated time, never wall time.
 
 # daemon_config OUT [extra sed expressions...]: config/vcan.toml for this run.
@@ -12,7 +14,8 @@ daemon_config() {
     shift
     if [ "$HIL_MODE" = vm ]; then
         set -- -e 's/^status_timeout_ms = .*/status_timeout_ms = 100/' \
-            -e 's/^max_missed_deadlines_per_s = .*/max_missed_deadlines_per_s = 1000/' "$@"
+            -e 's/^max_missed_deadlines_per_s = .*/max_missed_deadlines_per_s = 1000/' \
+            -e 's/^drive_watchdog_ms = .*/drive_watchdog_ms = 500/' "$@"
     fi
     sed -e "s/^interface = .*/interface = \"$HIL_IFACE\"/" "$@" "$HIL_REPO/config/vcan.toml" >"$_out"
     ergod --check-config "$_out" >check-config.txt || hil_fail "generated config refused: $(cat check-config.txt)"
@@ -21,6 +24,11 @@ daemon_config() {
 # The status timeout in cycles of the generated config (1 kHz).
 daemon_timeout_cycles() {
     sed -n 's/^status_timeout_ms = \([0-9]*\).*/\1/p' "$1"
+}
+
+# The drives' command watchdog of the generated config, ms.
+daemon_watchdog_ms() {
+    sed -n 's/^drive_watchdog_ms = \([0-9]*\).*/\1/p' "$1"
 }
 
 # daemon_start NAME CONFIG: start ergod, wait for READY (rollers answered, calibrated).
@@ -55,14 +63,16 @@ daemon_wait_state() {
 
 # daemon_tracking CSV MAX_PCT: relative RMS error of the roller speed against the model
 # wheel speed, per side, over the Running samples where the model moves (> 0.5 rad/s):
-# 100 * sqrt(sum((roller - model)^2) / sum(model^2)).
+# 100 * sqrt(sum((roller - model)^2) / sum(model^2)). The VM's busybox awk has no math
+# library (no sqrt, no ^): products only, and sqrt by Newton's iteration.
 daemon_tracking() {
     awk -F, -v max="$2" '
+        function root(x,    r, i) { if (x <= 0) return 0; r = x < 1 ? 1 : x; for (i = 0; i < 200; i++) r = (r + x / r) / 2; return r }
         NR == 1 { next }
         $8 == "running" {
             for (k = 0; k < 2; k++) {
                 m = $(11 + k); s = $(9 + k)
-                if (m > 0.5 || m < -0.5) { e[k] += (s - m) ^ 2; q[k] += m ^ 2; n[k]++ }
+                if (m > 0.5 || m < -0.5) { e[k] += (s - m) * (s - m); q[k] += m * m; n[k]++ }
             }
         }
         END {
@@ -70,7 +80,7 @@ daemon_tracking() {
             for (k = 0; k < 2; k++) {
                 side = k == 0 ? "right" : "left"
                 if (n[k] < 1000) { printf "%s: only %d moving samples\n", side, n[k]; bad = 1; continue }
-                pct = 100 * sqrt(e[k] / q[k])
+                pct = 100 * root(e[k] / q[k])
                 printf "%s: roller vs model wheel speed RMS error %.3f %% over %d samples\n", side, pct, n[k]
                 if (pct > max) bad = 1
             }
