@@ -26,7 +26,7 @@ pub enum Action {
     Reset,
     /// Print state, cycle counter and faults.
     Status,
-    /// Load [dynamics] from --dynamics FILE (only in Ready).
+    /// Load `[dynamics]` from --dynamics FILE (only in Ready).
     SetDynamics,
 }
 
@@ -36,7 +36,7 @@ pub struct Args {
     /// The command.
     #[arg(value_enum)]
     pub action: Action,
-    /// A user.toml whose [dynamics] the daemon should simulate (with set-dynamics or
+    /// A user.toml whose `[dynamics]` the daemon should simulate (with set-dynamics or
     /// start; the daemon accepts it only in Ready).
     #[arg(long, value_name = "FILE")]
     pub dynamics: Option<PathBuf>,

@@ -17,7 +17,7 @@ use crate::cli_error::CliError;
 /// Where the session comes from (shared with `ergo validate`).
 #[derive(clap::Args, Debug, Clone)]
 pub struct SessionArgs {
-    /// Session CSV (time_s,theta_right_rad,theta_left_rad,torque_right_nm,torque_left_nm[,accel_x_m_s2]),
+    /// Session CSV (time_s,theta_right_rad,theta_left_rad,torque_right_nm,torque_left_nm, optionally accel_x_m_s2),
     /// or with --mirror one SmartWheel export.
     #[arg(long, value_name = "FILE", required_unless_present_all = ["right", "left"])]
     pub input: Option<PathBuf>,
@@ -66,13 +66,13 @@ pub enum Method {
 /// Arguments of `ergo identify`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// user.toml with [chair] (geometry) and [dynamics] (m is used by --method ire,
+    /// user.toml with `[chair]` (geometry) and `[dynamics]` (m is used by --method ire,
     /// I0y by --fixed-yaw-inertia; the rest is replaced).
     #[arg(long, value_name = "FILE")]
     pub config: PathBuf,
     #[command(flatten)]
     pub session: SessionArgs,
-    /// Write the config with the identified [dynamics] and a [fit] table here.
+    /// Write the config with the identified `[dynamics]` and a `[fit]` table here.
     #[arg(long, value_name = "FILE")]
     pub output: Option<PathBuf>,
     /// Identification method.

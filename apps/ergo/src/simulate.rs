@@ -31,7 +31,7 @@ impl From<ModelArg> for ModelKind {
 /// Arguments of `ergo simulate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// user.toml with [chair] and [dynamics] (the file ergod reads).
+    /// user.toml with `[chair]` and `[dynamics]` (the file ergod reads).
     #[arg(long)]
     pub config: PathBuf,
     /// CSV with header `time_s,torque_right_nm,torque_left_nm` (extra columns ignored).

@@ -17,7 +17,7 @@ use crate::identify::SessionArgs;
 /// Arguments of `ergo validate`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// user.toml with [chair] and the [dynamics] to validate.
+    /// user.toml with `[chair]` and the `[dynamics]` to validate.
     #[arg(long, value_name = "FILE")]
     pub config: PathBuf,
     #[command(flatten)]

@@ -1,5 +1,5 @@
 //! The supervisor: the daemon's non-real-time side. It runs on the main thread every
-//! [`TICK`], reads the loop's atomics ([`LoopShared`]), and
+//! [`TICK`], reads the loop's atomics ([`LoopShared`](ergo_rt_loop::LoopShared)), and
 //!
 //! * pings the systemd watchdog only while the cycle counter advances and no fault is
 //!   latched ([`WatchdogGate`]); sends READY=1 once the rollers answered and STATUS=
