@@ -5,6 +5,7 @@
 //! anything is sent) and by the daemon, which accepts new dynamics only in Ready.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::time::Duration;
 
 use ergo_config::{ConfigSource, Stability, DEFAULT_CONTROL_SERVICE};
@@ -107,6 +108,34 @@ fn check_result(r: &ControlResponse, what: &str) -> Result<(), CliError> {
     }
 }
 
+/// What `ergo ctl` is doing, for the message if it gets stuck (index into [`PHASES`]).
+static PHASE: AtomicU8 = AtomicU8::new(0);
+const PHASES: [&str; 3] = [
+    "creating its iceoryx2 node",
+    "opening the control service and its client",
+    "waiting for ergod's answer",
+];
+
+fn phase(p: u8) {
+    PHASE.store(p, Ordering::Relaxed);
+}
+
+/// A script calling `ergo ctl` must never hang: if anything (iceoryx2 included) blocks
+/// past the answer timeout plus a grace period, say where and exit 1.
+fn arm_deadline(timeout: Duration) {
+    let limit = timeout + Duration::from_secs(3);
+    std::thread::spawn(move || {
+        std::thread::sleep(limit);
+        let what = PHASES[usize::from(PHASE.load(Ordering::Relaxed)).min(PHASES.len() - 1)];
+        eprintln!(
+            "error: ergo ctl: stuck for {} ms while {what}; is ergod running and healthy? \
+             (`ergod --check-config`, the daemon's log)",
+            limit.as_millis()
+        );
+        std::process::exit(1);
+    });
+}
+
 /// Runs the subcommand.
 pub fn run(a: Args) -> Result<(), CliError> {
     let dynamics = match (&a.dynamics, a.action) {
@@ -126,10 +155,15 @@ pub fn run(a: Args) -> Result<(), CliError> {
         (None, _) => None,
     };
     ipc::quiet_iceoryx2_logs();
-    let name = format!("ergo-ctl-{}", std::process::id());
-    let (node, _) = ipc::create_node(&name).map_err(CliError::failure)?;
-    let client = ipc::control_client(&node, &a.service).map_err(CliError::failure)?;
     let timeout = Duration::from_millis(a.timeout_ms.max(1));
+    // Two calls at most (set-dynamics, then start).
+    arm_deadline(2 * timeout);
+    let name = format!("ergo-ctl-{}", std::process::id());
+    phase(0);
+    let (node, _) = ipc::create_node(&name).map_err(CliError::failure)?;
+    phase(1);
+    let client = ipc::control_client(&node, &a.service).map_err(CliError::failure)?;
+    phase(2);
     // Sequence numbers unique enough across invocations (pid, then a counter).
     let mut seq = (std::process::id() as u64) << 16;
     let mut next = || {
