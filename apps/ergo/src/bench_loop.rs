@@ -173,6 +173,8 @@ struct LoopFigures {
 
 fn run_loop(s: Setup, cycles: u64) -> Result<LoopFigures, CliError> {
     let rate = s.loop_cfg.rate_hz;
+    // As ergod does (and cyclictest by default): idle CPUs out of deep C-states.
+    let cpu_latency = rt::CpuLatencyGuard::hold_zero();
     let (host, dev) = pair(256);
     let sim_cfg = ErgometerConfig {
         status_rate_hz: rate as f64,
@@ -224,7 +226,10 @@ fn run_loop(s: Setup, cycles: u64) -> Result<LoopFigures, CliError> {
         hook,
     )
     .map_err(|e| CliError::failure(format!("loop thread: {e}")))?;
-    let warnings: Vec<String> = t.warnings.iter().map(|w| w.to_string()).collect();
+    let mut warnings: Vec<String> = t.warnings.iter().map(|w| w.to_string()).collect();
+    if let Err(e) = &cpu_latency {
+        warnings.push(e.to_string());
+    }
     let shared = Arc::clone(t.shared());
     let ctl = t
         .join()

@@ -386,6 +386,17 @@ pub fn run(src: &ConfigSource) -> Result<(), DaemonError> {
     let server = ergo_ipc::control_server(&node, &cfg.telemetry.control_service)
         .map_err(|e| DaemonError::Setup(e.to_string()))?;
 
+    // Kept for the daemon's lifetime: idle CPUs stay out of deep C-states.
+    let _cpu_latency = match ergo_rt_loop::rt::CpuLatencyGuard::hold_zero() {
+        Ok(g) => {
+            tracing::info!("holding {} at 0 µs", ergo_rt_loop::rt::CPU_DMA_LATENCY);
+            Some(g)
+        }
+        Err(e) => {
+            tracing::warn!("{e}");
+            None
+        }
+    };
     let (sender, commands) = command_queue(16);
     let extras = Arc::new(LoopExtras::default());
     let (handle, started, relay_thread) = spawn_loop(&cfg, commands, Arc::clone(&extras))?;

@@ -178,6 +178,51 @@ fn errno() -> i32 {
     std::io::Error::last_os_error().raw_os_error().unwrap_or(0)
 }
 
+/// The kernel's PM QoS interface for the CPUs' wake-up latency target.
+pub const CPU_DMA_LATENCY: &str = "/dev/cpu_dma_latency";
+
+/// Holding the CPU wake-up latency target failed (the loop still runs; idle CPUs may
+/// then enter deep C-states whose exit adds to every wake-up).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "cannot hold {CPU_DMA_LATENCY} at 0 µs: {reason}; idle CPUs may enter deep C-states \
+     and add tens of µs to each wake-up. Run as root, give the service user write access \
+     (udev: KERNEL==\"cpu_dma_latency\", GROUP=\"ergod\", MODE=\"0660\"), or limit \
+     C-states on the kernel command line"
+)]
+pub struct CpuLatencyError {
+    /// What the OS said.
+    pub reason: String,
+}
+
+/// While alive, asks the kernel (PM QoS, `/dev/cpu_dma_latency`) to keep every CPU's
+/// wake-up latency at 0 µs, i.e. out of deep idle states. The request lasts as long as
+/// the file stays open; dropping the guard ends it. cyclictest does the same by default,
+/// so without it a loop-vs-cyclictest comparison is unfair: measured on the development
+/// VM at 2 kHz, the loop's wake-up p50/p99 went from 53/213 µs to 30/94 µs, cyclictest's
+/// own 24–28/79–92 µs. Held by the main thread; the loop thread never touches it.
+#[derive(Debug)]
+pub struct CpuLatencyGuard {
+    _file: std::fs::File,
+}
+
+impl CpuLatencyGuard {
+    /// Opens [`CPU_DMA_LATENCY`] and writes a 0 µs target.
+    pub fn hold_zero() -> Result<Self, CpuLatencyError> {
+        use std::io::Write;
+        let err = |e: std::io::Error| CpuLatencyError {
+            reason: e.to_string(),
+        };
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(CPU_DMA_LATENCY)
+            .map_err(err)?;
+        // The interface takes a binary s32 (µs).
+        f.write_all(&0i32.to_ne_bytes()).map_err(err)?;
+        Ok(CpuLatencyGuard { _file: f })
+    }
+}
+
 /// `mlockall(MCL_CURRENT | MCL_FUTURE)`.
 pub fn lock_memory() -> Result<(), RtSetupError> {
     // SAFETY: plain syscall wrapper.
