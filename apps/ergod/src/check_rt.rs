@@ -36,6 +36,8 @@ pub struct RtFacts {
     pub sched_rt_runtime_us: Option<i64>,
     /// `(cpu, governor)` for every CPU that has cpufreq.
     pub governors: Vec<(usize, String)>,
+    /// Whether this user may write the PM QoS target `/dev/cpu_dma_latency`.
+    pub cpu_dma_latency_writable: bool,
 }
 
 fn read_trim(p: impl AsRef<Path>) -> Option<String> {
@@ -117,6 +119,10 @@ impl RtFacts {
             sched_rt_runtime_us: read_trim("/proc/sys/kernel/sched_rt_runtime_us")
                 .and_then(|s| s.parse().ok()),
             governors,
+            cpu_dma_latency_writable: std::ffi::CString::new(ergo_rt_loop::rt::CPU_DMA_LATENCY)
+                // SAFETY: a valid NUL-terminated path.
+                .map(|p| unsafe { libc::access(p.as_ptr(), libc::W_OK) } == 0)
+                .unwrap_or(false),
         }
     }
 
@@ -355,6 +361,28 @@ pub fn assess(f: &RtFacts, want: RtWanted) -> Vec<Finding> {
         None => {}
     }
 
+    if f.cpu_dma_latency_writable {
+        push(
+            Level::Ok,
+            "idle-states",
+            format!(
+                "{} writable: ergod holds it at 0 µs while it runs",
+                ergo_rt_loop::rt::CPU_DMA_LATENCY
+            ),
+        );
+    } else {
+        push(
+            Level::Warn,
+            "idle-states",
+            format!(
+                "{} not writable by this user: ergod cannot keep idle CPUs out of deep \
+                 C-states (tens of µs per wake-up); add a udev rule KERNEL==\"cpu_dma_latency\", \
+                 GROUP=\"ergod\", MODE=\"0660\" or limit C-states on the kernel command line",
+                ergo_rt_loop::rt::CPU_DMA_LATENCY
+            ),
+        );
+    }
+
     if f.governors.is_empty() {
         push(
             Level::Warn,
@@ -421,6 +449,7 @@ mod tests {
             euid: 1000,
             sched_rt_runtime_us: Some(-1),
             governors: (0..4).map(|c| (c, "performance".to_string())).collect(),
+            cpu_dma_latency_writable: true,
         }
     }
 
@@ -442,6 +471,32 @@ mod tests {
     #[test]
     fn a_tuned_lab_pc_needs_nothing() {
         assert!(fixes(&rt_box(), Some(3)).is_empty());
+    }
+
+    #[test]
+    fn pm_qos_access_is_reported() {
+        let level = |f: &RtFacts| {
+            assess(
+                f,
+                RtWanted {
+                    priority: 80,
+                    core: Some(3),
+                },
+            )
+            .into_iter()
+            .find(|x| x.topic == "idle-states")
+            .map(|x| (x.level, x.text))
+            .unwrap()
+        };
+        assert_eq!(level(&rt_box()).0, Level::Ok);
+        let mut f = rt_box();
+        f.cpu_dma_latency_writable = false;
+        let (l, m) = level(&f);
+        assert_eq!(l, Level::Warn);
+        assert!(
+            m.contains("/dev/cpu_dma_latency") && m.contains("udev"),
+            "{m}"
+        );
     }
 
     #[test]
