@@ -50,7 +50,9 @@ hil_need() {
 hil_bg() {
     _hil_name=$1
     shift
-    "$@" >"$HIL_OUT/$_hil_name.log" 2>&1 </dev/null &
+    # Create the log here, not in the child: a hil_wait_line right after must find it.
+    : >"$HIL_OUT/$_hil_name.log"
+    "$@" >>"$HIL_OUT/$_hil_name.log" 2>&1 </dev/null &
     HIL_PID=$!
     echo "$HIL_PID" >"$HIL_OUT/$_hil_name.pid"
     hil_log "started $_hil_name (pid $HIL_PID): $*"
@@ -119,10 +121,14 @@ hil_wait_file() {
 # hil_wait_line FILE|NAME ERE TIMEOUT: wait until a line of FILE (or of the log
 # of process NAME) matches the extended regex ERE; prints the first match.
 hil_wait_line() {
-    _hil_f=$1
-    [ -e "$_hil_f" ] || [ ! -e "$HIL_OUT/$1.log" ] || _hil_f=$HIL_OUT/$1.log
     _hil_deadline=$(hil__deadline "$3")
     while :; do
+        # A background process's NAME (it has a pid file) means its log; resolved on
+        # every poll, so a log that appears late is still found.
+        _hil_f=$1
+        if [ ! -e "$_hil_f" ] && { [ -e "$HIL_OUT/$1.pid" ] || [ -e "$HIL_OUT/$1.log" ]; }; then
+            _hil_f=$HIL_OUT/$1.log
+        fi
         if [ -e "$_hil_f" ] && grep -E -m 1 -- "$2" "$_hil_f"; then
             return 0
         fi
