@@ -67,6 +67,69 @@ impl Wsc {
         v.abs() <= REST_SNAP_M_S && (w * reach).abs() <= REST_SNAP_M_S
     }
 
+    /// Friction directions of a chair exactly at rest under generalised force `q`.
+    fn resolve_at_rest(&self, s: &ChairState, t: &CasterTrig, q: [f64; 2], fmax: f64) -> [Slip; 2] {
+        if self.holds_at_rest(t, q) {
+            return [Slip::Stuck, Slip::Stuck];
+        }
+        // Breakaway (Karnopp): pick the kinetic friction directions consistent
+        // with the motion they produce.
+        for &d0 in &[Slip::Forward, Slip::Backward] {
+            for &d1 in &[Slip::Forward, Slip::Backward] {
+                let f = [fmax * d0.sign(), fmax * d1.sign()];
+                let a = self.body_accel(t, q, f);
+                if Slip::of(self.rolling_accel(s, t, 0, a)) == d0
+                    && Slip::of(self.rolling_accel(s, t, 1, a)) == d1
+                {
+                    return [d0, d1];
+                }
+            }
+        }
+        // No consistent pair: follow the frictionless tendency.
+        let a = self.body_accel(t, q, [0.0, 0.0]);
+        [
+            Slip::of(self.rolling_accel(s, t, 0, a)),
+            Slip::of(self.rolling_accel(s, t, 1, a)),
+        ]
+    }
+
+    /// Friction directions of a moving chair with at least one caster rolling
+    /// (`rolling`), from the casters' rolling speeds `u`.
+    fn resolve_moving(
+        &self,
+        s: &ChairState,
+        t: &CasterTrig,
+        q: [f64; 2],
+        fmax: f64,
+        u: [f64; 2],
+        rolling: [bool; 2],
+    ) -> [Slip; 2] {
+        let mut slip = [Slip::of(u[0]), Slip::of(u[1])];
+        for i in 0..2 {
+            if rolling[i] {
+                continue;
+            }
+            // Caster i passes through zero rolling speed while the chair moves
+            // (Karnopp per caster): it slides the way the rest of the system pushes it
+            // if kinetic friction cannot stop that, else static friction holds it.
+            let k = 1 - i;
+            let mut f = [0.0; 2];
+            f[k] = fmax * slip[k].sign();
+            f[i] = fmax;
+            let fwd = self.rolling_accel(s, t, i, self.body_accel(t, q, f));
+            f[i] = -fmax;
+            let back = self.rolling_accel(s, t, i, self.body_accel(t, q, f));
+            slip[i] = if fwd > 0.0 {
+                Slip::Forward
+            } else if back < 0.0 {
+                Slip::Backward
+            } else {
+                Slip::Stuck
+            };
+        }
+        slip
+    }
+
     /// Static friction check at rest: the caster forces f (|fᵢ| ≤ Froll/2) that would
     /// balance the applied force exactly, if they exist.
     fn holds_at_rest(&self, t: &CasterTrig, q: [f64; 2]) -> bool {
@@ -117,67 +180,20 @@ impl Plant for Wsc {
         let fmax = 0.5 * self.dynamics.rolling_resistance();
         if s.wheel_speed != [0.0, 0.0] {
             let u = self.rolling_speeds(s, t);
-            if u[0].abs() <= ROLLING_EPS_M_S && u[1].abs() <= ROLLING_EPS_M_S && self.is_slow(s) {
-                // Neither caster rolls and the chair barely moves: it is at rest up to
-                // rounding. Without this it would feel no friction and creep forever.
-                s.wheel_speed = [0.0, 0.0];
+            let rolling = [u[0].abs() > ROLLING_EPS_M_S, u[1].abs() > ROLLING_EPS_M_S];
+            if rolling != [false, false] {
+                return self.resolve_moving(s, t, q, fmax, u, rolling);
             }
-        }
-        if s.wheel_speed == [0.0, 0.0] {
-            if self.holds_at_rest(t, q) {
-                return [Slip::Stuck, Slip::Stuck];
+            if !self.is_slow(s) {
+                // Both casters still although the chair moves: only possible in a
+                // degenerate caster pose; let the applied moments decide, no friction.
+                return [Slip::Free, Slip::Free];
             }
-            // Breakaway (Karnopp): pick the kinetic friction directions consistent
-            // with the motion they produce.
-            for &d0 in &[Slip::Forward, Slip::Backward] {
-                for &d1 in &[Slip::Forward, Slip::Backward] {
-                    let f = [fmax * d0.sign(), fmax * d1.sign()];
-                    let a = self.body_accel(t, q, f);
-                    if Slip::of(self.rolling_accel(s, t, 0, a)) == d0
-                        && Slip::of(self.rolling_accel(s, t, 1, a)) == d1
-                    {
-                        return [d0, d1];
-                    }
-                }
-            }
-            // No consistent pair: follow the frictionless tendency.
-            let a = self.body_accel(t, q, [0.0, 0.0]);
-            return [
-                Slip::of(self.rolling_accel(s, t, 0, a)),
-                Slip::of(self.rolling_accel(s, t, 1, a)),
-            ];
+            // Neither caster rolls and the chair barely moves: it is at rest up to
+            // rounding. Without this it would feel no friction and creep for ever.
+            s.wheel_speed = [0.0, 0.0];
         }
-        let u = self.rolling_speeds(s, t);
-        let mut slip = [Slip::of(u[0]), Slip::of(u[1])];
-        let rolling = [u[0].abs() > ROLLING_EPS_M_S, u[1].abs() > ROLLING_EPS_M_S];
-        if rolling == [false, false] {
-            // Both casters still although the wheels turn: only possible in a
-            // degenerate caster pose; let the applied moments decide, no friction.
-            return [Slip::Free, Slip::Free];
-        }
-        for i in 0..2 {
-            if rolling[i] {
-                continue;
-            }
-            // Caster i passes through zero rolling speed while the chair moves
-            // (Karnopp per caster): it slides the way the rest of the system pushes it
-            // if kinetic friction cannot stop that, else static friction holds it.
-            let k = 1 - i;
-            let mut f = [0.0; 2];
-            f[k] = fmax * slip[k].sign();
-            f[i] = fmax;
-            let fwd = self.rolling_accel(s, t, i, self.body_accel(t, q, f));
-            f[i] = -fmax;
-            let back = self.rolling_accel(s, t, i, self.body_accel(t, q, f));
-            slip[i] = if fwd > 0.0 {
-                Slip::Forward
-            } else if back < 0.0 {
-                Slip::Backward
-            } else {
-                Slip::Stuck
-            };
-        }
-        slip
+        self.resolve_at_rest(s, t, q, fmax)
     }
 
     fn wheel_accel(
