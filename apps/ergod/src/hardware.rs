@@ -17,10 +17,7 @@ use ergo_telemetry::{LoopState, TelemetrySample};
 
 use ergo_ipc::TelemetryRelay;
 
-pub use ergo_rig::{
-    delay_scenario, AnyIo, Link, Rig, RigError as HardwareError, SimRig, INPROC_CAPACITY,
-    USER_SETTLE_S,
-};
+pub use ergo_rig::{AnyIo, Link, Rig, RigError as HardwareError, SimRig, INPROC_CAPACITY};
 
 /// The built-in simulator, stepped one loop period per cycle.
 pub struct SimStep {

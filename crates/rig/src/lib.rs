@@ -236,19 +236,40 @@ fn open(iface: &str, fd: bool) -> Result<Link, RigError> {
         })
 }
 
-/// The simulated CiA 402 rig matching a profile configuration.
-pub fn cia402_rig_config(c: &Cia402Config, cfg: &DaemonConfig) -> Cia402RigConfig {
-    Cia402RigConfig {
+/// The simulated CiA 402 drives and moment sensor for the profile `c` and the loop
+/// configuration `lc`, on one in-process link per bus of `c`, with the user's `scenario`
+/// delayed until the loop has calibrated; returns the loop's ends of the links (one per
+/// bus, right side first) and the simulator. The one place this simulator is assembled
+/// for a loop ([`Rig::build`] and the loop's lock-step tests).
+pub fn cia402_simulator(
+    c: &Cia402Config,
+    lc: &LoopConfig,
+    geometry: ergo_model::ChairGeometry,
+    fd: bool,
+    timing: BusTiming,
+    scenario: Scenario,
+) -> Result<(Vec<InProcEndpoint>, Cia402Rig<InProcEndpoint>), RigError> {
+    let rc = Cia402RigConfig {
         drive_nodes: c.drive_nodes,
         sensors: match c.sensors {
             MomentSensors::TwoChannel(n) => SensorLayout::TwoChannel(n),
             MomentSensors::PerSide(ns) => SensorLayout::PerSide(ns),
         },
-        fd: cfg.can.mode == CanMode::Fd,
-        bus_timing: bus_timing(cfg),
-        geometry: cfg.model.geometry,
+        fd,
+        bus_timing: timing,
+        geometry,
         ..Cia402RigConfig::default()
-    }
+    };
+    let sc = settled(scenario, lc);
+    let (h0, d0) = ergo_drivers::pair(CIA402_INPROC_CAPACITY);
+    let rig = match c.buses {
+        BusLayout::PerSide => {
+            let (h1, d1) = ergo_drivers::pair(CIA402_INPROC_CAPACITY);
+            Cia402Rig::new_per_side(rc, sc, [d0, d1]).map(|r| (vec![h0, h1], r))
+        }
+        BusLayout::One => Cia402Rig::new(rc, sc, d0).map(|r| (vec![h0], r)),
+    };
+    rig.map_err(|e| RigError::Sim(e.to_string()))
 }
 
 fn bus_timing(cfg: &DaemonConfig) -> BusTiming {
@@ -335,19 +356,8 @@ impl Rig {
                                     .into(),
                             ));
                         }
-                        let rc = cia402_rig_config(c, cfg);
-                        let sc = settled(sc, lc);
-                        let (hosts, devs): (Vec<_>, Vec<_>) = (0..n)
-                            .map(|_| ergo_drivers::pair(CIA402_INPROC_CAPACITY))
-                            .unzip();
-                        let rig = if n == 2 {
-                            let [a, b]: [InProcEndpoint; 2] =
-                                devs.try_into().expect("two ends for two buses");
-                            Cia402Rig::new_per_side(rc, sc, [a, b])
-                        } else {
-                            Cia402Rig::new(rc, sc, devs.into_iter().next().expect("one end"))
-                        }
-                        .map_err(|e| RigError::Sim(e.to_string()))?;
+                        let (hosts, rig) =
+                            cia402_simulator(c, lc, cfg.model.geometry, fd, bus_timing(cfg), sc)?;
                         let links = hosts.into_iter().map(Link::InProc).collect();
                         let names = (0..n).map(|k| format!("sim{k}")).collect();
                         (links, Some(SimRig::Cia402(Box::new(rig))), names)

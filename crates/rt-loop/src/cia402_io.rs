@@ -16,14 +16,12 @@
 //! following-error check uses it); the angle is position actual, checked for steps no
 //! wheel can make.
 
-use core::time::Duration;
-
 use ergo_can_codec::CanFrame;
 use ergo_canopen::cia402::{controlword_towards, Controlword, Goal, State};
 use ergo_canopen::{
     classify, Cob, Emcy, Heartbeat, HeartbeatConsumer, NmtState, NodeId, PdoNumber, SyncProducer,
 };
-use ergo_drivers::{BusErrorFlags, CanTransport, Received, RecvError};
+use ergo_drivers::CanTransport;
 
 use crate::capture::{Capture, Direction};
 use crate::cia402_config::{Cia402Config, Cia402Error, MomentSensors, NODE_HEARTBEAT_FACTOR};
@@ -32,8 +30,8 @@ use crate::io::{
     DriveRequest, DriveStatus, Feedback, IoCommand, IoCounters, RollerFeedback, RollerIo,
     WriteReport,
 };
-use crate::project_io::{ENCODER_MARGIN, ENCODER_SLACK_COUNTS, MAX_RX_PER_CYCLE};
-use crate::rx_overflow::OverflowWatch;
+use crate::project_io::{ENCODER_MARGIN, ENCODER_SLACK_COUNTS};
+use crate::rx_queue::{OverflowWatch, QueueRead};
 
 /// One drive's stream.
 #[derive(Debug, Clone, Copy)]
@@ -491,49 +489,15 @@ impl<T: CanTransport> RollerIo for Cia402Io<T> {
             out.drive = last.drive;
         }
         for bus in 0..self.buses.len() {
-            let now = self.buses[bus].timestamp_now();
-            let mut emptied = false;
-            for _ in 0..MAX_RX_PER_CYCLE {
-                match self.buses[bus].try_recv() {
-                    Ok(Some(Received::Frame {
-                        frame,
-                        timestamp,
-                        origin,
-                    })) => {
-                        // Our own frame echoed (own-message reception): not a second
-                        // master.
-                        if origin == ergo_drivers::FrameOrigin::OwnEcho {
-                            continue;
-                        }
-                        self.counters.rx_frames += 1;
-                        if let Some(c) = &mut self.capture {
-                            c.record(bus as u8, Direction::Rx, &frame);
-                        }
-                        let age = match (now, timestamp) {
-                            (Some(n), Some(t)) => Some(n.saturating_sub(t)),
-                            _ => None,
-                        };
-                        self.rx_ns = timestamp.map(|t| t.as_nanos() as u64);
-                        self.frame(bus, &frame, age.map(|a: Duration| a.as_nanos() as u64), fb);
-                    }
-                    Ok(Some(Received::BusError(ev))) => {
-                        self.counters.bus_events += 1;
-                        fb.bus.bus_off |= ev.flags.contains(BusErrorFlags::BUS_OFF);
-                        fb.bus.error_passive |= ev.flags.contains(BusErrorFlags::ERROR_PASSIVE);
-                    }
-                    Ok(None) => {
-                        emptied = true;
-                        break;
-                    }
-                    Err(RecvError::Disconnected | RecvError::NetworkDown) => {
-                        self.counters.bus_events += 1;
-                        break;
-                    }
-                    Err(_) => self.counters.bus_events += 1,
+            let mut q = QueueRead::start(&self.buses[bus]);
+            while let Some(rx) = q.next(&mut self.buses[bus], &mut fb.bus, &mut self.counters) {
+                if let Some(c) = &mut self.capture {
+                    c.record(bus as u8, Direction::Rx, &rx.frame);
                 }
+                self.rx_ns = rx.rx_ns;
+                self.frame(bus, &rx.frame, rx.age_ns, fb);
             }
-            let dropped = self.buses[bus].counters().rx_overflow_dropped;
-            fb.bus.overflow_dropped += self.overflow[bus].after_read(dropped, emptied);
+            fb.bus.overflow_dropped += q.finish(&self.buses[bus], &mut self.overflow[bus]);
         }
         self.counters.rx_overflow_dropped = self.overflow.iter().map(OverflowWatch::dropped).sum();
         let now_ns = cycle * self.period_ns;

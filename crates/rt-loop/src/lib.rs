@@ -39,7 +39,7 @@ mod monitor;
 mod project_io;
 mod protocol_run;
 pub mod rt;
-mod rx_overflow;
+mod rx_queue;
 mod safety;
 mod sequencer;
 mod shared;
@@ -78,13 +78,13 @@ pub use live_metrics::{
 pub use monitor::{CommandMonitor, UnsafeCommand};
 pub use project_io::{
     check_project_protocol, ProjectIo, ALIVE_MAX_DELTA, ENCODER_MARGIN, ENCODER_SLACK_COUNTS,
-    MAX_RX_PER_CYCLE,
 };
 pub use protocol_run::{
     protocol_limits, user_model_of, ProtocolRunner, ProtocolSpecs, StageCountError, StageDemand,
     StageStep,
 };
 pub use rt::{Clock, LoopThread, MonotonicClock, RtConfig, RtSetupError, RtWarning, RunLimit};
+pub use rx_queue::MAX_RX_PER_CYCLE;
 pub use safety::{
     reaction_of, CalibrationJudgement, CalibrationRefusal, LoopView, Reaction, Safety, Verdict,
 };

@@ -4,13 +4,11 @@
 //! drives are being configured. Every received frame goes through the codec's
 //! [`IntakeGate`]; status frames then through the encoder plausibility check.
 
-use core::time::Duration;
-
 use ergo_can_codec::{
     units, AliveCounter, ControlBits, DriveConfig, DriveControl, DriveState, Endpoint, FaultCode,
     HostHeartbeat, HostState, IntakeGate, Message, Rejection, RollerStatus, Side, VelocityCommand,
 };
-use ergo_drivers::{BusErrorFlags, CanTransport, Received, RecvError};
+use ergo_drivers::CanTransport;
 
 use crate::capture::{Capture, Direction};
 use crate::config::{LoopConfig, LoopConfigError};
@@ -18,11 +16,7 @@ use crate::io::{
     DriveRequest, DriveStatus, Feedback, HostPhase, IoCommand, IoCounters, RollerFeedback,
     RollerIo, WriteReport,
 };
-use crate::rx_overflow::OverflowWatch;
-
-/// Most received items processed per cycle (bounds the cycle's work; the rest wait
-/// for the next cycle and then count as stale/lost if they keep piling up).
-pub const MAX_RX_PER_CYCLE: usize = 64;
+use crate::rx_queue::{OverflowWatch, QueueRead};
 /// Plausibility margin on the encoder step: a step may be this factor above the
 /// maximum wheel speed times the elapsed time (plus [`ENCODER_SLACK_COUNTS`]).
 pub const ENCODER_MARGIN: f64 = 1.5;
@@ -395,49 +389,16 @@ impl<T: CanTransport> RollerIo for ProjectIo<T> {
             out.drive = last.drive;
         }
         self.gate.tick();
-        let now = self.transport.timestamp_now();
-        let mut emptied = false;
-        for _ in 0..MAX_RX_PER_CYCLE {
-            match self.transport.try_recv() {
-                Ok(Some(Received::Frame {
-                    frame, timestamp, ..
-                })) => {
-                    self.counters.rx_frames += 1;
-                    if let Some(c) = &mut self.capture {
-                        c.record(0, Direction::Rx, &frame);
-                    }
-                    let age = match (now, timestamp) {
-                        (Some(n), Some(t)) => Some(n.saturating_sub(t)),
-                        _ => None,
-                    };
-                    self.rx_ns = timestamp.map(|t| t.as_nanos() as u64);
-                    self.frame(
-                        cycle,
-                        &frame,
-                        age.map(|a: Duration| a.as_nanos() as u64),
-                        fb,
-                    );
-                }
-                Ok(Some(Received::BusError(ev))) => {
-                    self.counters.bus_events += 1;
-                    fb.bus.bus_off |= ev.flags.contains(BusErrorFlags::BUS_OFF);
-                    fb.bus.error_passive |= ev.flags.contains(BusErrorFlags::ERROR_PASSIVE);
-                }
-                Ok(None) => {
-                    emptied = true;
-                    break;
-                }
-                Err(RecvError::Disconnected | RecvError::NetworkDown) => {
-                    // Nothing more will come this cycle; staleness does the rest.
-                    self.counters.bus_events += 1;
-                    break;
-                }
-                Err(_) => self.counters.bus_events += 1,
+        let mut q = QueueRead::start(&self.transport);
+        while let Some(rx) = q.next(&mut self.transport, &mut fb.bus, &mut self.counters) {
+            if let Some(c) = &mut self.capture {
+                c.record(0, Direction::Rx, &rx.frame);
             }
+            self.rx_ns = rx.rx_ns;
+            self.frame(cycle, &rx.frame, rx.age_ns, fb);
         }
-        let dropped = self.transport.counters().rx_overflow_dropped;
-        fb.bus.overflow_dropped = self.overflow.after_read(dropped, emptied);
-        self.counters.rx_overflow_dropped = dropped;
+        fb.bus.overflow_dropped = q.finish(&self.transport, &mut self.overflow);
+        self.counters.rx_overflow_dropped = self.overflow.dropped();
         for side in Side::BOTH {
             fb.rollers[side.index()].age_cycles = self.gate.age_cycles(side.status_id());
         }

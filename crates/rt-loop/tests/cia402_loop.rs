@@ -75,14 +75,16 @@ fn start_up_names_a_node_that_never_answers() {
         ..Cia402Config::default()
     };
     // The rig has its drives at 1 and 2: nobody answers at 9.
-    let (host, dev) = ergo_drivers::pair(1024);
-    let mut rig = ergo_sim_hw::cia402::Cia402Rig::new(
-        ergo_sim_hw::cia402::Cia402RigConfig::default(),
+    let (hosts, mut rig) = ergo_rig::cia402_simulator(
+        &Cia402Config::default(),
+        &lc,
+        common::geometry(),
+        false,
+        ergo_can_codec::busload::BusTiming::CLASSIC_1M,
         Scenario::Idle,
-        dev,
     )
     .unwrap();
-    let mut io = ergo_rt_loop::Cia402Io::new(vec![host], cfg, &lc, false).unwrap();
+    let mut io = ergo_rt_loop::Cia402Io::new(hosts, cfg, &lc, false).unwrap();
     let err = io.start_up(&mut |ns| rig.step_ns(ns)).unwrap_err();
     assert_eq!(
         err,

@@ -34,7 +34,7 @@ fn worst(scenario: Scenario, secs: f64) -> (f64, u64) {
 #[test]
 fn normal_use_stays_well_inside_the_following_window() {
     let hard = Scenario::SyncPush(PushParams {
-        start_s: 1.0,
+        start_s: 0.0,
         peak_nm: 40.0,
         max_peak_nm: 40.0,
         target_speed_m_s: 2.5,

@@ -14,10 +14,11 @@ use ergo_sim_hw::{FaultScript, PushParams, Scenario};
 
 const DT_MS: f64 = 0.5;
 
-/// Pushes towards 1.5 m/s (5 rad/s at the wheel) from 1 s on.
+/// Pushes towards 1.5 m/s (5 rad/s at the wheel) from the start of the user's time (after
+/// the rig builder's settling delay).
 fn brisk_pushes() -> Scenario {
     Scenario::SyncPush(PushParams {
-        start_s: 1.0,
+        start_s: 0.0,
         target_speed_m_s: 1.5,
         ..PushParams::default()
     })

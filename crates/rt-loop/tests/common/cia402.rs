@@ -1,17 +1,17 @@
 //! The loop over [`Cia402Io`] in lockstep with the simulated CiA 402 rig
 //! (`ergo_sim_hw::cia402::Cia402Rig`: two drives and a two-channel moment sensor on one
-//! in-process bus), in simulated time.
+//! in-process bus, or one bus per side), in simulated time, assembled by the one rig
+//! builder (`ergo_rig::cia402_simulator`, as ergod does).
 
 use std::collections::VecDeque;
 
 use ergo_can_codec::busload::BusTiming;
-use ergo_drivers::{pair, CanTransport, InProcEndpoint, Received, RecvError, SendError};
+use ergo_drivers::{CanTransport, InProcEndpoint, Received, RecvError, SendError};
 use ergo_rt_loop::{
     command_queue, Cia402Config, Cia402Io, CommandMonitor, CommandSender, ControlLoop, LoopCommand,
     LoopConfig, LoopState, RingSink, StartupError, StartupReport,
 };
-use ergo_rt_loop::{BusLayout, MomentSensors};
-use ergo_sim_hw::cia402::{Cia402Rig, Cia402RigConfig, SensorLayout};
+use ergo_sim_hw::cia402::Cia402Rig;
 use ergo_sim_hw::{PushParams, Scenario};
 
 pub type Rig = Cia402Rig<InProcEndpoint>;
@@ -60,11 +60,11 @@ pub fn loop_config() -> LoopConfig {
     }
 }
 
-/// Synchronous pushes starting 2 s after the drives are enabled (the loop calibrates
-/// at rest first).
+/// Synchronous pushes starting 2 s into the simulated time: 0.5 s after the rig
+/// builder's settling delay (`ergo_rig::USER_SETTLE_S` + the 0.5 s calibration window).
 pub fn late_sync_push() -> Scenario {
     Scenario::SyncPush(PushParams {
-        start_s: 2.0,
+        start_s: 0.5,
         ..PushParams::default()
     })
 }
@@ -86,32 +86,15 @@ pub fn started_on(
     scenario: Scenario,
     fd: bool,
 ) -> Result<(Rig, Io, StartupReport), StartupError> {
-    let rc = Cia402RigConfig {
-        drive_nodes: cfg.drive_nodes,
-        sensors: match cfg.sensors {
-            MomentSensors::TwoChannel(n) => SensorLayout::TwoChannel(n),
-            MomentSensors::PerSide(ns) => SensorLayout::PerSide(ns),
-        },
-        fd,
-        bus_timing: if fd {
-            BusTiming::FD_1M_5M
-        } else {
-            BusTiming::CLASSIC_1M
-        },
-        ..Cia402RigConfig::default()
-    };
-    let (mut rig, hosts) = if cfg.buses == BusLayout::PerSide {
-        let (a, ra) = pair(1024);
-        let (b, rb) = pair(1024);
-        let rig = Cia402Rig::new_per_side(rc, scenario, [ra, rb]).expect("rig config");
-        (rig, vec![Tap::new(a), Tap::new(b)])
+    let timing = if fd {
+        BusTiming::FD_1M_5M
     } else {
-        let (host, dev) = pair(1024);
-        (
-            Cia402Rig::new(rc, scenario, dev).expect("rig config"),
-            vec![Tap::new(host)],
-        )
+        BusTiming::CLASSIC_1M
     };
+    let (hosts, mut rig) =
+        ergo_rig::cia402_simulator(&cfg, lc, super::geometry(), fd, timing, scenario)
+            .expect("rig config");
+    let hosts = hosts.into_iter().map(Tap::new).collect();
     let mut io = Cia402Io::new(hosts, cfg, lc, fd).expect("profile config");
     let rep = io.start_up(&mut |ns| rig.step_ns(ns))?;
     Ok((rig, io, rep))

@@ -1,17 +1,21 @@
 //! The loop in lockstep with the `ergo-sim-hw` mock ergometer (in-process transport,
-//! simulated time).
+//! simulated time), assembled by the one rig builder (`ergo_rig::project_simulator`,
+//! as ergod and `ergo bench loop` do).
 
-use ergo_drivers::{pair, InProcEndpoint};
+use ergo_can_codec::busload::BusTiming;
+use ergo_drivers::InProcEndpoint;
 use ergo_rt_loop::{
     command_queue, CommandMonitor, CommandSender, ControlLoop, LoopCommand, LoopConfig, LoopState,
     ProjectIo, RingSink,
 };
-use ergo_sim_hw::{Ergometer, ErgometerConfig, FaultScript, PushParams, Scenario};
+use ergo_sim_hw::{Ergometer, FaultScript, PushParams, Scenario};
 
-/// Synchronous pushes starting at 1 s (after the 0.5 s calibration).
+/// Synchronous pushes from the start of the scripted user's time: the rig builder
+/// keeps the user's hands off until the loop has configured and calibrated
+/// (`ergo_rig::USER_SETTLE_S` + the calibration window: 1.5 s by default).
 pub fn late_sync_push() -> Scenario {
     Scenario::SyncPush(PushParams {
-        start_s: 1.0,
+        start_s: 0.0,
         ..PushParams::default()
     })
 }
@@ -28,13 +32,16 @@ pub struct SimHarness {
 
 impl SimHarness {
     pub fn new(cfg: LoopConfig, scenario: Scenario, faults: &str, ring: usize) -> Self {
-        let (host, dev) = pair(256);
-        let sim_cfg = ErgometerConfig {
-            status_rate_hz: cfg.rate_hz as f64,
-            ..ErgometerConfig::default()
-        };
         let script = FaultScript::parse(faults).expect("fault script");
-        let sim = Ergometer::new(sim_cfg, scenario, &script, dev).expect("sim config");
+        let (host, sim) = ergo_rig::project_simulator(
+            &cfg,
+            super::geometry(),
+            false,
+            BusTiming::CLASSIC_1M,
+            scenario,
+            &script,
+        )
+        .expect("sim config");
         let (tx, rx) = command_queue(8);
         let monitor = CommandMonitor::new(&cfg);
         let ctl = ControlLoop::over_can(cfg, super::model(), host, RingSink::new(ring), rx)
