@@ -31,7 +31,7 @@ use crate::io::{
     WriteReport,
 };
 use crate::project_io::{ENCODER_MARGIN, ENCODER_SLACK_COUNTS};
-use crate::rx_queue::{OverflowWatch, QueueRead};
+use crate::rx_queue::{periods_spanned, OverflowWatch, QueueRead};
 
 /// One drive's stream.
 #[derive(Debug, Clone, Copy)]
@@ -411,12 +411,7 @@ impl<T: CanTransport> Cia402Io<T> {
         // The drive samples its position at each SYNC, which the loop sends once per
         // cycle it runs: after skipped periods (missed deadlines) one cycle spans
         // several periods of rolling. The TPDOs' receive times say how many.
-        let periods = match (self.rx_ns, t.last_tpdo_rx_ns) {
-            (Some(now), Some(prev)) if now > prev => {
-                since.max((now - prev).div_ceil(self.period_ns.max(1)))
-            }
-            _ => since,
-        };
+        let periods = periods_spanned(since, self.rx_ns, t.last_tpdo_rx_ns, self.period_ns);
         let rx_ns = self.rx_ns;
         if t.have_position && !t.reref && since <= stale_cycles {
             if (delta as f64).abs() > self.max_increments_per_cycle * periods.max(1) as f64 {

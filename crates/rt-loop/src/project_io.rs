@@ -16,7 +16,7 @@ use crate::io::{
     DriveRequest, DriveStatus, Feedback, HostPhase, IoCommand, IoCounters, RollerFeedback,
     RollerIo, WriteReport,
 };
-use crate::rx_queue::{OverflowWatch, QueueRead};
+use crate::rx_queue::{periods_spanned, OverflowWatch, QueueRead};
 /// Plausibility margin on the encoder step: a step may be this factor above the
 /// maximum wheel speed times the elapsed time (plus [`ENCODER_SLACK_COUNTS`]).
 pub const ENCODER_MARGIN: f64 = 1.5;
@@ -249,12 +249,12 @@ impl<T: CanTransport> ProjectIo<T> {
         // Periods since the last accepted status: the loop's cycles, or more where the
         // receive times say so (the loop skipped periods, or the drive's frames were
         // lost in a burst longer than the 16-step counter: then it is a gap).
-        let since = match (self.rx_ns, r.last_accept_rx_ns) {
-            (Some(now), Some(prev)) if now > prev => cycle
-                .saturating_sub(r.last_accept_cycle)
-                .max((now - prev) / self.period_ns.max(1)),
-            _ => cycle.saturating_sub(r.last_accept_cycle),
-        };
+        let since = periods_spanned(
+            cycle.saturating_sub(r.last_accept_cycle),
+            self.rx_ns,
+            r.last_accept_rx_ns,
+            self.period_ns,
+        );
         let rx_ns = self.rx_ns;
         // The counter distance is the drive's time base only if the loop's own count
         // agrees (one cycle of jitter): after a longer gap the 16-step counter may

@@ -104,6 +104,25 @@ impl QueueRead {
     }
 }
 
+/// Loop periods a stream's two frames span: the loop's `cycles` between them, or more
+/// where their receive times say so (the loop skipped periods after missed deadlines,
+/// or the sender's frames were lost in a burst). Receive times jitter by a fraction of
+/// a period, so their span is rounded to the nearest period; the encoder checks' 1.5×
+/// margin covers the half period this may miss. One rule for both roller I/Os.
+pub(crate) fn periods_spanned(
+    cycles: u64,
+    rx_ns: Option<u64>,
+    prev_rx_ns: Option<u64>,
+    period_ns: u64,
+) -> u64 {
+    match (rx_ns, prev_rx_ns) {
+        (Some(now), Some(prev)) if now > prev && period_ns > 0 => {
+            cycles.max((now - prev + period_ns / 2) / period_ns)
+        }
+        _ => cycles,
+    }
+}
+
 /// Where the loop is in reading what queued before it started.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Backlog {
@@ -174,6 +193,38 @@ mod tests {
         assert_eq!(w.after_read(44, false), 0);
         assert_eq!(w.after_read(45, true), 1);
         assert_eq!(w.dropped(), 45);
+    }
+
+    #[test]
+    fn receive_times_add_the_periods_the_loop_skipped_rounded_to_the_nearest() {
+        const P: u64 = 1_000_000;
+        // No receive times: the loop's own count.
+        assert_eq!(periods_spanned(1, None, Some(0), P), 1);
+        // Jitter of a fraction of a period changes nothing.
+        assert_eq!(
+            periods_spanned(1, Some(10 * P + 400_000), Some(9 * P), P),
+            1
+        );
+        assert_eq!(
+            periods_spanned(1, Some(10 * P), Some(9 * P + 400_000), P),
+            1
+        );
+        // Four skipped periods: five, whichever way the stamps jitter.
+        assert_eq!(
+            periods_spanned(1, Some(15 * P + 300_000), Some(10 * P), P),
+            5
+        );
+        assert_eq!(
+            periods_spanned(1, Some(15 * P - 300_000), Some(10 * P), P),
+            5
+        );
+        // Never fewer than the loop counted; a clock that went back is ignored.
+        assert_eq!(periods_spanned(3, Some(11 * P), Some(10 * P), P), 3);
+        assert_eq!(periods_spanned(2, Some(9 * P), Some(10 * P), P), 2);
+        assert_eq!(
+            periods_spanned(u64::MAX, Some(11 * P), Some(10 * P), P),
+            u64::MAX
+        );
     }
 
     #[test]
