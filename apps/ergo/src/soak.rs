@@ -76,8 +76,9 @@ fn setup(seed: u64) -> Setup {
     Setup {
         cfg,
         model: AnyModel::new(ModelKind::Wsc, geom, dynamics),
+        // The user pushes from the end of the rig's settling (ergo-rig delays it).
         scenario: Scenario::SyncPush(PushParams {
-            start_s: 1.0,
+            start_s: 0.0,
             target_speed_m_s: 1.5,
             ..PushParams::default()
         }),

@@ -5,14 +5,14 @@
 
 #![allow(clippy::needless_range_loop)] // side 0 = right, 1 = left indexes several arrays
 
-use ergo_drivers::pair;
+use ergo_can_codec::busload::BusTiming;
 use ergo_metrics::{Force, PushThresholds, ResistanceSpec, StageSpec, StageSpecMode};
 use ergo_model::{AnyModel, ChairDynamics, ChairGeometry, ModelKind};
 use ergo_rt_loop::{
     command_queue, ControlLoop, LoopCommand, LoopConfig, LoopState, ProtocolSpecs, RingSink,
     PUSH_FLAG_ENDED_LEFT, PUSH_FLAG_ENDED_RIGHT, PUSH_FLAG_IN_PUSH_LEFT, PUSH_FLAG_IN_PUSH_RIGHT,
 };
-use ergo_sim_hw::{Ergometer, ErgometerConfig, PushParams, Scenario};
+use ergo_sim_hw::{FaultScript, PushParams, Scenario};
 use ergo_telemetry::TelemetrySample;
 
 use super::input::{RecordingReader, SessionCsv};
@@ -48,19 +48,21 @@ fn protocol() -> ProtocolSpecs {
 /// the loop (its live metrics as of that sample).
 fn session() -> (Vec<TelemetrySample>, ergo_metrics::Metrics) {
     let cfg = LoopConfig::default();
-    let (host, dev) = pair(256);
     let geometry = ChairGeometry::new(0.30, 0.55, 0.45, 0.40, 0.05).unwrap();
-    let sim_cfg = ErgometerConfig {
-        status_rate_hz: cfg.rate_hz as f64,
-        geometry,
-        ..ErgometerConfig::default()
-    };
+    // The user starts at once after the rig's settling (ergo-rig delays the pushes).
     let scenario = Scenario::SyncPush(PushParams {
-        start_s: 1.0,
+        start_s: 0.0,
         ..PushParams::default()
     });
-    let mut sim =
-        Ergometer::new(sim_cfg, scenario, &ergo_sim_hw::FaultScript::default(), dev).unwrap();
+    let (host, mut sim) = ergo_rig::project_simulator(
+        &cfg,
+        geometry,
+        false,
+        BusTiming::CLASSIC_1M,
+        scenario,
+        &FaultScript::default(),
+    )
+    .unwrap();
     let (mut tx, rx) = command_queue(4);
     let model = AnyModel::new(
         ModelKind::Wsc,

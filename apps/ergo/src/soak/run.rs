@@ -6,15 +6,16 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use ergo_can_codec::busload::BusTiming;
 use ergo_can_codec::{AliveCounter, CanFrame, DriveHeartbeat, DriveState, Side, VelocityCommand};
-use ergo_drivers::{pair, BusErrorFlags, CanTransport, InProcEndpoint};
+use ergo_drivers::{BusErrorFlags, CanTransport, InProcEndpoint};
 use ergo_model::AnyModel;
 use ergo_rt_loop::rt::{self, RtConfig, RunLimit};
 use ergo_rt_loop::{
     command_queue, CommandSender, ControlLoop, LoopConfig, LoopShared, ProjectIo, TelemetrySample,
     TelemetrySink,
 };
-use ergo_sim_hw::{Ergometer, ErgometerConfig, FaultScript, Scenario};
+use ergo_sim_hw::{Ergometer, FaultScript, Scenario};
 
 use super::driver::{Action, Driver};
 use super::faults::FaultKind;
@@ -112,13 +113,15 @@ type Parts = (
 );
 
 fn build(s: &Setup) -> Result<Parts, String> {
-    let (host, dev) = pair(256);
-    let sim_cfg = ErgometerConfig {
-        status_rate_hz: s.cfg.rate_hz as f64,
-        ..ErgometerConfig::default()
-    };
-    let sim = Ergometer::new(sim_cfg, s.scenario.clone(), &FaultScript::new(), dev)
-        .map_err(|e| format!("built-in simulator: {e}"))?;
+    let (host, sim) = ergo_rig::project_simulator(
+        &s.cfg,
+        *ergo_model::ChairModel::geometry(&s.model),
+        false,
+        BusTiming::CLASSIC_1M,
+        s.scenario.clone(),
+        &FaultScript::new(),
+    )
+    .map_err(|e| format!("built-in simulator: {e}"))?;
     let (cmd_tx, cmd_rx) = command_queue(16);
     let (tx, rx) = rtrb::RingBuffer::new(1 << 16);
     let dropped = Arc::new(AtomicU64::new(0));
