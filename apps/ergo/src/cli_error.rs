@@ -43,3 +43,14 @@ impl From<ergo_config::ConfigError> for CliError {
         CliError::Usage(e.to_string())
     }
 }
+
+/// Bad recordings or options are the user's to fix (2); a fit that fails is not (1).
+impl From<ergo_identify::IdentifyError> for CliError {
+    fn from(e: ergo_identify::IdentifyError) -> Self {
+        if e.is_input_error() {
+            CliError::usage(e)
+        } else {
+            CliError::failure(e)
+        }
+    }
+}

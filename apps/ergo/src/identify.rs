@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 
 use ergo_config::{ConfigSource, Stability};
 use ergo_identify::{
-    identify_ire_trials, identify_wsc_trials, IdentifyError, IreFit, IreOptions, Session, WscFit,
-    WscOptions, PAPER_WINDOW_S,
+    identify_ire_trials, identify_wsc_trials, IreFit, IreOptions, Session, WscFit, WscOptions,
+    PAPER_WINDOW_S,
 };
 use ergo_model::ChairDynamics;
 
@@ -110,13 +110,12 @@ pub fn run(a: Args) -> Result<(), CliError> {
                 fixed: [None, fixed_yaw_inertia, None],
                 ..WscOptions::default()
             };
-            let fit = identify_wsc_trials(&trials, &geometry, &opts).map_err(map_err)?;
+            let fit = identify_wsc_trials(&trials, &geometry, &opts)?;
             print_wsc(&fit, &trials);
             Outcome::from_wsc(&fit)
         }
         Some(d) => {
-            let fit = identify_ire_trials(&trials, &geometry, d.mass(), &IreOptions::default())
-                .map_err(map_err)?;
+            let fit = identify_ire_trials(&trials, &geometry, d.mass(), &IreOptions::default())?;
             print_ire(&fit, &trials);
             Outcome::from_ire(&fit, d.yaw_inertia())
         }
@@ -136,14 +135,6 @@ pub fn run(a: Args) -> Result<(), CliError> {
         println!("wrote {}", out.display());
     }
     Ok(())
-}
-
-fn map_err(e: IdentifyError) -> CliError {
-    if e.is_input_error() {
-        CliError::usage(e)
-    } else {
-        CliError::failure(e)
-    }
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), CliError> {

@@ -9,7 +9,7 @@ use ergo_config::{ConfigSource, Stability};
 use ergo_identify::validate::{
     replay_trials, sensitivity_trials, Conditions, PooledReplay, SensitivityRow, ValidateOptions,
 };
-use ergo_identify::{IdentifyError, Session};
+use ergo_identify::Session;
 use serde_json::Value;
 
 use crate::cli_error::CliError;
@@ -70,12 +70,14 @@ pub fn run(a: Args) -> Result<(), CliError> {
         curvilinear_yaw_rate: a.yaw_rate_threshold,
         ..ValidateOptions::default()
     };
-    let r = replay_trials(&trials, &model.geometry, &model.dynamics, &opts).map_err(map_err)?;
+    let r = replay_trials(&trials, &model.geometry, &model.dynamics, &opts)?;
     let sens = if a.sensitivity {
-        Some(
-            sensitivity_trials(&trials, &model.geometry, &model.dynamics, &opts)
-                .map_err(map_err)?,
-        )
+        Some(sensitivity_trials(
+            &trials,
+            &model.geometry,
+            &model.dynamics,
+            &opts,
+        )?)
     } else {
         None
     };
@@ -120,14 +122,6 @@ pub fn run(a: Args) -> Result<(), CliError> {
         }
     }
     Ok(())
-}
-
-fn map_err(e: IdentifyError) -> CliError {
-    if e.is_input_error() {
-        CliError::usage(e)
-    } else {
-        CliError::failure(e)
-    }
 }
 
 fn num(x: Option<f64>) -> String {
