@@ -177,11 +177,7 @@ pub fn line_of(text: &str, at: usize) -> usize {
 impl ConfigSource {
     /// Reads and parses a file (no validation yet).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        let path = path.as_ref().to_path_buf();
-        let text = std::fs::read_to_string(&path).map_err(|source| ConfigError::Read {
-            path: path.clone(),
-            source,
-        })?;
+        let (path, text) = read_file(path.as_ref())?;
         Self::parse(path, text)
     }
 
@@ -393,6 +389,17 @@ pub struct ModelConfig {
 /// Loads a file and validates its model sections (offline tools: stability warns).
 pub fn load_model_config(path: impl AsRef<Path>) -> Result<ModelConfig, ConfigError> {
     ConfigSource::load(path)?.model(Stability::Warn)
+}
+
+/// The text of a configuration file, or the error that names it.
+fn read_file(path: &Path) -> Result<(PathBuf, String), ConfigError> {
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((path.to_path_buf(), text)),
+        Err(source) => Err(ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        }),
+    }
 }
 
 fn syntax_error(path: &Path, text: &str, e: &toml::de::Error) -> ConfigError {

@@ -17,7 +17,7 @@ use ergo_metrics::{
 use serde::Deserialize;
 use toml::Spanned;
 
-use crate::{line_of, syntax_error, ConfigError, DaemonConfig, ModelConfig, SpannedF64};
+use crate::{line_of, read_file, syntax_error, ConfigError, DaemonConfig, ModelConfig, SpannedF64};
 
 /// The whole protocol file as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -164,11 +164,7 @@ pub fn load_protocol(path: impl AsRef<Path>, d: &DaemonConfig) -> Result<Protoco
 impl ProtocolSource {
     /// Reads and parses a file (no validation yet).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
-        let path = path.as_ref().to_path_buf();
-        let text = std::fs::read_to_string(&path).map_err(|source| ConfigError::Read {
-            path: path.clone(),
-            source,
-        })?;
+        let (path, text) = read_file(path.as_ref())?;
         Self::parse(path, text)
     }
 

@@ -117,11 +117,7 @@ impl WorldConfig {
 
 /// Reads and validates a world file (keys at its top level).
 pub fn load_world_file(path: impl AsRef<Path>) -> Result<WorldConfig, ConfigError> {
-    let path = path.as_ref().to_path_buf();
-    let text = std::fs::read_to_string(&path).map_err(|source| ConfigError::Read {
-        path: path.clone(),
-        source,
-    })?;
+    let (path, text) = crate::read_file(path.as_ref())?;
     parse_world_file(path, &text)
 }
 
