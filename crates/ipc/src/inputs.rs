@@ -99,38 +99,27 @@ pub fn spawn_inputs_thread(
     stats: Arc<InputStats>,
     log: fn(&str, &InputRefusal, u64),
 ) -> Result<std::thread::JoinHandle<()>, IpcError> {
-    let (tx, ready) = std::sync::mpsc::sync_channel::<Result<(), IpcError>>(1);
-    let handle = std::thread::Builder::new()
-        .name("ergod-inputs".into())
-        .spawn(move || {
-            let ports = (|| {
-                let (node, _) = create_node(&dir, "ergod-inputs")?;
-                let world = input_service::<WorldInput>(&node, &services[0])?;
-                let moment = input_service::<MomentInput>(&node, &services[1])?;
-                let subscriber = |e| ipc_err("input subscriber")(&e);
-                let ws: Subscriber<ipc::Service, WorldInput, ()> = world
-                    .subscriber_builder()
-                    .buffer_size(INPUT_BUFFER)
-                    .create()
-                    .map_err(subscriber)?;
-                let ms: Subscriber<ipc::Service, MomentInput, ()> = moment
-                    .subscriber_builder()
-                    .buffer_size(INPUT_BUFFER)
-                    .create()
-                    .map_err(subscriber)?;
-                Ok::<_, IpcError>((ws, ms, world, moment, node))
-            })();
-            let (ws, ms, _world, _moment, node) = match ports {
-                Ok(p) => {
-                    let _ = tx.send(Ok(()));
-                    p
-                }
-                Err(e) => {
-                    let _ = tx.send(Err(e));
-                    return;
-                }
-            };
-            drop(tx);
+    let set_up_services = services.clone();
+    crate::spawn_after_set_up(
+        "ergod-inputs",
+        move || {
+            let (node, _) = create_node(&dir, "ergod-inputs")?;
+            let world = input_service::<WorldInput>(&node, &set_up_services[0])?;
+            let moment = input_service::<MomentInput>(&node, &set_up_services[1])?;
+            let subscriber = |e| ipc_err("input subscriber")(&e);
+            let ws: Subscriber<ipc::Service, WorldInput, ()> = world
+                .subscriber_builder()
+                .buffer_size(INPUT_BUFFER)
+                .create()
+                .map_err(subscriber)?;
+            let ms: Subscriber<ipc::Service, MomentInput, ()> = moment
+                .subscriber_builder()
+                .buffer_size(INPUT_BUFFER)
+                .create()
+                .map_err(subscriber)?;
+            Ok::<_, IpcError>((ws, ms, world, moment, node))
+        },
+        move |(ws, ms, _world, _moment, node)| {
             let mut limiter = [RefusalLog::default(), RefusalLog::default()];
             while !stop.load(Ordering::Acquire) {
                 for _ in 0..INPUT_MAX_PER_POLL {
@@ -153,22 +142,8 @@ pub fn spawn_inputs_thread(
                 }
                 let _ = node.wait(poll);
             }
-        })
-        .map_err(|e| IpcError {
-            what: "start the inputs thread".into(),
-            detail: e.to_string(),
-        })?;
-    match ready.recv() {
-        Ok(Ok(())) => Ok(handle),
-        Ok(Err(e)) => {
-            let _ = handle.join();
-            Err(e)
-        }
-        Err(_) => Err(IpcError {
-            what: "inputs thread".into(),
-            detail: "ended during set-up".into(),
-        }),
-    }
+        },
+    )
 }
 
 /// Logs the first refusal at once, then at most one line a second with the count.

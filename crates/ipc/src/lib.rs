@@ -67,6 +67,48 @@ pub(crate) fn ipc_err(what: impl Into<String>) -> impl FnOnce(&dyn core::fmt::De
     }
 }
 
+/// Starts the thread `name` and returns once its set-up has run there (iceoryx2 ports
+/// stay on the thread that made them): `set_up`'s error comes back here, else `run`
+/// gets what it built and the thread's handle is returned.
+pub(crate) fn spawn_after_set_up<S, U, R>(
+    name: &str,
+    set_up: U,
+    run: R,
+) -> Result<std::thread::JoinHandle<()>, IpcError>
+where
+    U: FnOnce() -> Result<S, IpcError> + Send + 'static,
+    R: FnOnce(S) + Send + 'static,
+{
+    let (tx, ready) = std::sync::mpsc::sync_channel::<Result<(), IpcError>>(1);
+    let handle = std::thread::Builder::new()
+        .name(name.into())
+        .spawn(move || match set_up() {
+            Ok(state) => {
+                let _ = tx.send(Ok(()));
+                drop(tx);
+                run(state);
+            }
+            Err(e) => {
+                let _ = tx.send(Err(e));
+            }
+        })
+        .map_err(|e| IpcError {
+            what: format!("start the {name} thread"),
+            detail: e.to_string(),
+        })?;
+    match ready.recv() {
+        Ok(Ok(())) => Ok(handle),
+        Ok(Err(e)) => {
+            let _ = handle.join();
+            Err(e)
+        }
+        Err(_) => Err(IpcError {
+            what: format!("{name} thread"),
+            detail: "ended during set-up".into(),
+        }),
+    }
+}
+
 /// Keeps iceoryx2's own console logger quiet except for real problems (its
 /// `IOX2_LOG_LEVEL` environment variable still overrides).
 pub fn quiet_iceoryx2_logs() {

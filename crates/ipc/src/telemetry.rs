@@ -330,23 +330,12 @@ pub fn spawn_relay_thread(
     stats: Arc<PublisherStats>,
     poll: Duration,
 ) -> Result<std::thread::JoinHandle<()>, IpcError> {
-    let (tx, ready) = std::sync::mpsc::sync_channel::<Result<(), IpcError>>(1);
     clear_stream_end(&dir, &service);
-    let handle = std::thread::Builder::new()
-        .name("ergod-telemetry".into())
-        .spawn(move || {
-            let mut publisher =
-                match TelemetryPublisher::new(&dir, "ergod-telemetry", &service, stats) {
-                    Ok(p) => {
-                        let _ = tx.send(Ok(()));
-                        p
-                    }
-                    Err(e) => {
-                        let _ = tx.send(Err(e));
-                        return;
-                    }
-                };
-            drop(tx);
+    let (set_up_dir, set_up_service) = (dir.clone(), service.clone());
+    crate::spawn_after_set_up(
+        "ergod-telemetry",
+        move || TelemetryPublisher::new(&set_up_dir, "ergod-telemetry", &set_up_service, stats),
+        move |mut publisher| {
             let mut last_cycle = None;
             loop {
                 let mut n = 0;
@@ -364,20 +353,6 @@ pub fn spawn_relay_thread(
             // a subscriber that sees no publisher finds the mark.
             mark_stream_end(&dir, &service, last_cycle);
             drop(publisher);
-        })
-        .map_err(|e| IpcError {
-            what: "start the telemetry thread".into(),
-            detail: e.to_string(),
-        })?;
-    match ready.recv() {
-        Ok(Ok(())) => Ok(handle),
-        Ok(Err(e)) => {
-            let _ = handle.join();
-            Err(e)
-        }
-        Err(_) => Err(IpcError {
-            what: "telemetry thread".into(),
-            detail: "ended during set-up".into(),
-        }),
-    }
+        },
+    )
 }
