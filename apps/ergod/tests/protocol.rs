@@ -4,164 +4,28 @@
 //! Asserted by states, stages and cycle counts, never by wall-clock bounds (the guard
 //! only keeps a broken daemon from hanging the run).
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
 use ergo_ipc as ipc;
 use ergo_ipc::protocol_upload::encode_stage;
 use ergo_metrics::{Force, ResistanceSpec, StageSpec, StageSpecMode};
-use ergo_telemetry::TelemetrySample;
 use ergo_telemetry::{CommandKind, CommandResult, ControlRequest, LoopState, StageMode};
 
-const ERGOD: &str = env!("CARGO_BIN_EXE_ergod");
-const GUARD: Duration = Duration::from_secs(60);
+mod common;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use common::*;
 
-fn tmpdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ergod-proto-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// config/demo.toml with its own service names (tests run in parallel) and `edit`.
-fn config(tag: &str, edit: impl Fn(String) -> String) -> (PathBuf, String, String) {
-    let tel = format!("ergod-proto/{tag}-{}/telemetry", std::process::id());
-    let ctl = format!("ergod-proto/{tag}-{}/control", std::process::id());
-    let demo = std::fs::read_to_string(repo().join("config/demo.toml")).unwrap();
-    let text = demo
-        .replace(
-            "service = \"ergod/telemetry\"",
-            &format!("service = \"{tel}\"\ncontrol_service = \"{ctl}\""),
-        )
-        // Two shared cores and parallel builds: overruns are not what this tests.
-        .replace(
-            "max_missed_deadlines_per_s = 500",
-            "max_missed_deadlines_per_s = 1000",
-        );
-    assert!(text.contains(&tel) && text.contains("= 1000 #"));
-    let path = tmpdir(tag).join("user.toml");
-    std::fs::write(&path, edit(text)).unwrap();
-    (path, tel, ctl)
-}
-
-struct Daemon {
-    child: Option<Child>,
-    log: PathBuf,
-}
-
-impl Daemon {
-    fn start(args: &[&std::ffi::OsStr], log: PathBuf) -> Daemon {
-        let f = std::fs::File::create(&log).unwrap();
-        let child = Command::new(ERGOD)
-            .args(args)
-            .env("ERGOD_LOG", "info")
-            .stdout(Stdio::null())
-            .stderr(f)
-            .spawn()
-            .unwrap();
-        Daemon {
-            child: Some(child),
-            log,
-        }
+/// `ergod --config CFG [--protocol FILE]`.
+fn with_protocol(cfg: &Path, protocol: Option<&Path>) -> Daemon {
+    let mut args = vec![OsStr::new("--config"), cfg.as_os_str()];
+    if let Some(p) = protocol {
+        args.push(OsStr::new("--protocol"));
+        args.push(p.as_os_str());
     }
-    fn with_protocol(cfg: &Path, protocol: Option<&Path>) -> Daemon {
-        let mut args = vec![std::ffi::OsStr::new("--config"), cfg.as_os_str()];
-        if let Some(p) = protocol {
-            args.push(std::ffi::OsStr::new("--protocol"));
-            args.push(p.as_os_str());
-        }
-        Daemon::start(&args, cfg.with_extension("log"))
-    }
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-    fn stop(&mut self) -> i32 {
-        let mut child = self.child.take().unwrap();
-        // SAFETY: plain kill(2) on our own child.
-        unsafe {
-            libc::kill(child.id() as i32, libc::SIGTERM);
-        }
-        let t = Instant::now();
-        loop {
-            if let Some(st) = child.try_wait().unwrap() {
-                return st.code().unwrap_or(-1);
-            }
-            if t.elapsed() > GUARD {
-                let _ = child.kill();
-                panic!("ergod did not exit; log:\n{}", self.log());
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-struct Telemetry {
-    sub: ipc::TelemetrySubscription,
-    samples: Vec<TelemetrySample>,
-    seen: usize,
-}
-
-impl Telemetry {
-    fn open(d: &Daemon, service: &str) -> Telemetry {
-        let name = format!("proto-{}", std::process::id());
-        let t = Instant::now();
-        loop {
-            let sub = ipc::RuntimeDir::for_tools().ok().and_then(|dir| {
-                ipc::TelemetrySubscription::open(&dir, &name, service, ipc::TELEMETRY_MAX_BUFFER)
-                    .ok()
-            });
-            if let Some(sub) = sub {
-                return Telemetry {
-                    sub,
-                    samples: Vec::new(),
-                    seen: 0,
-                };
-            }
-            assert!(t.elapsed() < GUARD, "no telemetry; log:\n{}", d.log());
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-    /// The first sample after every sample seen so far for which `pred` holds.
-    fn until(&mut self, d: &Daemon, what: &str, pred: impl Fn(&TelemetrySample) -> bool) -> usize {
-        let t = Instant::now();
-        let mut from = self.seen;
-        loop {
-            while let Ok(Some(s)) = self.sub.receive() {
-                self.samples.push(s);
-            }
-            if let Some(i) = self.samples[from..].iter().position(&pred) {
-                self.seen = from + i + 1;
-                return from + i;
-            }
-            from = self.samples.len();
-            assert!(
-                t.elapsed() < GUARD,
-                "never saw {what}; last {:?}; log:\n{}",
-                self.samples
-                    .last()
-                    .map(|s| (s.cycle, s.state, s.stage_index, s.fault_flags)),
-                d.log()
-            );
-            self.sub.wait(Duration::from_millis(5));
-        }
-    }
-}
-
-fn state(s: &TelemetrySample) -> LoopState {
-    s.loop_state().unwrap()
+    Daemon::start(&args, cfg.with_extension("log"))
 }
 
 fn write(tag: &str, name: &str, text: &str) -> PathBuf {
@@ -195,11 +59,11 @@ fn every_ready_made_protocol_runs_from_the_readme_command_on_the_demo_simulator(
     }
     for file in &files {
         let tag = file.file_stem().unwrap().to_string_lossy().into_owned();
-        let (cfg, tel, _) = config(&tag, |t| t);
+        let (cfg, svc) = config(&tag, |t| t);
         let p = ergo_config::ProtocolSource::load(file).unwrap();
         let first_mode = p.raw.stage[0].get_ref().mode.get_ref().clone();
-        let mut d = Daemon::with_protocol(&cfg, Some(file));
-        let mut t = Telemetry::open(&d, &tel);
+        let mut d = with_protocol(&cfg, Some(file));
+        let mut t = Telemetry::open(&d, &svc.telemetry);
         // Autostart runs the protocol: stage 1 in its mode, its clock running.
         let i = t.until(&d, "stage 1 running", |s| {
             state(s) == LoopState::Running && s.stage_index == 0
@@ -227,9 +91,9 @@ fn a_short_protocol_advances_its_stages_and_ends_in_a_normal_stop_to_ready() {
         "name = \"short\"\n\n[[stage]]\nmode = \"isokinetic\"\nduration_s = 1.5\nspeed_m_s = 0.6\n\n\
          [[stage]]\nmode = \"resistance\"\nduration_s = 1.5\nfrom_n = 10\nto_n = 30\n",
     );
-    let (cfg, tel, _) = config("short", |t| t);
-    let mut d = Daemon::with_protocol(&cfg, Some(&proto));
-    let mut t = Telemetry::open(&d, &tel);
+    let (cfg, svc) = config("short", |t| t);
+    let mut d = with_protocol(&cfg, Some(&proto));
+    let mut t = Telemetry::open(&d, &svc.telemetry);
     let i1 = t.until(&d, "stage 1", |s| s.stage_index == 0);
     let i2 = t.until(&d, "stage 2", |s| s.stage_index == 1);
     let end = t.until(&d, "Ready after the protocol", |s| {
@@ -277,11 +141,11 @@ fn ctl(dir: &ipc::RuntimeDir, service: &str, req: ControlRequest) -> u32 {
 
 #[test]
 fn a_protocol_uploaded_stage_by_stage_runs_at_start_and_a_bad_stage_is_refused() {
-    let (cfg, tel, svc) = config("upload", |t| {
+    let (cfg, svc) = config("upload", |t| {
         t.replace("autostart = true", "autostart = false")
     });
-    let mut d = Daemon::with_protocol(&cfg, None);
-    let mut t = Telemetry::open(&d, &tel);
+    let mut d = with_protocol(&cfg, None);
+    let mut t = Telemetry::open(&d, &svc.telemetry);
     t.until(&d, "Ready", |s| state(s) == LoopState::Ready);
     let dir = &ipc::RuntimeDir::locate().unwrap();
     let ok = CommandResult::Ok.code();
@@ -306,23 +170,31 @@ fn a_protocol_uploaded_stage_by_stage_runs_at_start_and_a_bad_stage_is_refused()
     };
     let w = encode_stage(0, 1, &bad).unwrap();
     assert_eq!(
-        ctl(dir, &svc, ControlRequest::protocol_stage(1, w)),
+        ctl(dir, &svc.control, ControlRequest::protocol_stage(1, w)),
         invalid
     );
     // Out of order: refused.
     let w = encode_stage(1, 2, &specs[1]).unwrap();
     assert_eq!(
-        ctl(dir, &svc, ControlRequest::protocol_stage(2, w)),
+        ctl(dir, &svc.control, ControlRequest::protocol_stage(2, w)),
         invalid
     );
     // In order: the last answer is the loop's.
     for (i, s) in specs.iter().enumerate() {
         let w = encode_stage(i, 2, s).unwrap();
-        let r = ctl(dir, &svc, ControlRequest::protocol_stage(10 + i as u64, w));
+        let r = ctl(
+            dir,
+            &svc.control,
+            ControlRequest::protocol_stage(10 + i as u64, w),
+        );
         assert_eq!(r, ok, "stage {i}");
     }
     assert_eq!(
-        ctl(dir, &svc, ControlRequest::new(CommandKind::Start, 20)),
+        ctl(
+            dir,
+            &svc.control,
+            ControlRequest::new(CommandKind::Start, 20)
+        ),
         ok
     );
     let i = t.until(&d, "the power stage", |s| {
@@ -338,7 +210,11 @@ fn a_protocol_uploaded_stage_by_stage_runs_at_start_and_a_bad_stage_is_refused()
     });
     // Used up: the next start is free propulsion.
     assert_eq!(
-        ctl(dir, &svc, ControlRequest::new(CommandKind::Start, 30)),
+        ctl(
+            dir,
+            &svc.control,
+            ControlRequest::new(CommandKind::Start, 30)
+        ),
         ok
     );
     let k = t.until(&d, "Running again", |s| {
@@ -355,7 +231,7 @@ fn a_protocol_uploaded_stage_by_stage_runs_at_start_and_a_bad_stage_is_refused()
 
 #[test]
 fn a_bad_protocol_file_exits_2_naming_file_line_and_key_before_anything_starts() {
-    let (cfg, _, _) = config("bad", |t| t);
+    let (cfg, _) = config("bad", |t| t);
     let cases = [
         (
             "ceiling.toml",

@@ -6,181 +6,65 @@
 //! with the loop (simulated time): assertions are on cycles and values, the timeouts
 //! below only keep a broken daemon from hanging the run.
 
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
 
 use ergo_ipc as ipc;
 use ergo_telemetry::inputs::world_flags;
-use ergo_telemetry::{LoopState, MomentInput, TelemetrySample, WorldInput};
+use ergo_telemetry::{MomentInput, WorldInput};
 
-const ERGOD: &str = env!("CARGO_BIN_EXE_ergod");
-const GUARD: Duration = Duration::from_secs(90);
+mod common;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use common::*;
 
+/// The runtime input services of one test's daemon.
 struct Names {
     telemetry: String,
     world: String,
     moment: String,
 }
 
-/// demo.toml with unique service names and a tolerant overrun budget (shared cores).
-fn config(tag: &str, extra: &str) -> (PathBuf, Names) {
-    let p = format!("ergod-world-it/{tag}-{}", std::process::id());
+/// The demo configuration with an `[inputs]` section naming its own services, and
+/// `extra` keys in it.
+fn world_config(tag: &str, extra: &str) -> (PathBuf, Names) {
+    let (path, svc) = config(tag, |text| text);
     let names = Names {
-        telemetry: format!("{p}/telemetry"),
-        world: format!("{p}/world"),
-        moment: format!("{p}/moment"),
+        world: format!("{}/world", svc.base),
+        moment: format!("{}/moment", svc.base),
+        telemetry: svc.telemetry,
     };
-    let text = std::fs::read_to_string(repo().join("config/demo.toml")).unwrap();
-    let text = text
-        .replace(
-            "service = \"ergod/telemetry\"",
-            &format!(
-                "service = \"{}\"\ncontrol_service = \"{p}/control\"",
-                names.telemetry
-            ),
-        )
-        .lines()
-        .map(|l| {
-            if l.starts_with("max_missed_deadlines_per_s") {
-                "max_missed_deadlines_per_s = 1000".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
+    let text = std::fs::read_to_string(&path).unwrap();
     let text = format!(
-        "{text}\n[inputs]\nworld_service = \"{}\"\nmoment_service = \"{}\"\n{extra}",
+        "{text}[inputs]\nworld_service = \"{}\"\nmoment_service = \"{}\"\n{extra}",
         names.world, names.moment
     );
-    let dir = std::env::temp_dir().join(format!("ergod-world-it-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("user.toml");
     std::fs::write(&path, text).unwrap();
     (path, names)
 }
 
-struct Daemon {
-    child: Child,
-    log: PathBuf,
-}
-
-impl Daemon {
-    fn start(cfg: &Path, world: Option<&Path>) -> Daemon {
-        let log = cfg.with_extension("log");
-        let mut cmd = Command::new(ERGOD);
-        cmd.arg("--config").arg(cfg);
-        if let Some(w) = world {
-            cmd.arg("--world").arg(w);
-        }
-        let child = cmd
-            .env("ERGOD_LOG", "info")
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&log).unwrap())
-            .spawn()
-            .unwrap();
-        Daemon { child, log }
+/// `ergod --config CFG [--world FILE]`.
+fn start(cfg: &Path, world: Option<&Path>) -> Daemon {
+    let mut args = vec![OsStr::new("--config"), cfg.as_os_str()];
+    if let Some(w) = world {
+        args.push(OsStr::new("--world"));
+        args.push(w.as_os_str());
     }
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-    fn stop(mut self) -> (i32, String) {
-        // SAFETY: kill(2) on our own child.
-        unsafe {
-            libc::kill(self.child.id() as i32, libc::SIGTERM);
-        }
-        let t = Instant::now();
-        loop {
-            if let Some(st) = self.child.try_wait().unwrap() {
-                return (st.code().unwrap_or(-1), self.log());
-            }
-            assert!(t.elapsed() < GUARD, "ergod did not exit: {}", self.log());
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-struct Telemetry {
-    sub: ipc::TelemetrySubscription,
-    last: Option<TelemetrySample>,
-}
-
-impl Telemetry {
-    fn open(d: &Daemon, service: &str) -> Telemetry {
-        let t = Instant::now();
-        loop {
-            let sub = ipc::RuntimeDir::for_tools().ok().and_then(|dir| {
-                ipc::TelemetrySubscription::open(
-                    &dir,
-                    &format!("wit-{}", std::process::id()),
-                    service,
-                    4096,
-                )
-                .ok()
-            });
-            if let Some(sub) = sub {
-                return Telemetry { sub, last: None };
-            }
-            assert!(t.elapsed() < GUARD, "no telemetry; log:\n{}", d.log());
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// Reads samples until `pred` holds for one; returns it.
-    fn until(
-        &mut self,
-        d: &Daemon,
-        what: &str,
-        mut pred: impl FnMut(&TelemetrySample) -> bool,
-    ) -> TelemetrySample {
-        let t = Instant::now();
-        loop {
-            while let Ok(Some(s)) = self.sub.receive() {
-                self.last = Some(s);
-                if pred(&s) {
-                    return s;
-                }
-            }
-            assert!(
-                t.elapsed() < GUARD,
-                "never saw {what}; last {:?}; log:\n{}",
-                self.last
-                    .map(|s| (s.cycle, s.state, s.path_distance_m, s.grade_pct)),
-                d.log()
-            );
-            self.sub.wait(Duration::from_millis(5));
-        }
-    }
-}
-
-fn running(s: &TelemetrySample) -> bool {
-    s.loop_state() == Some(LoopState::Running)
+    Daemon::start(&args, cfg.with_extension("log"))
 }
 
 #[test]
 fn the_demo_runs_on_the_ramp_and_cross_slope_course() {
-    let (cfg, names) = config("course", "");
+    let (cfg, names) = world_config("course", "");
     let world = repo().join("config/worlds/ramp-and-cross-slope.toml");
-    let d = Daemon::start(&cfg, Some(&world));
+    let mut d = start(&cfg, Some(&world));
     let mut t = Telemetry::open(&d, &names.telemetry);
-    let s = t.until(&d, "Running on the course", |s| {
+    let s = t.sample_until(&d, "Running on the course", |s| {
         running(s) && s.world_source == 1
     });
     assert_eq!(s.grade_pct, 0.0, "the approach is level");
     // The scripted user pushes along the 3 m level approach onto the 8.33 % ramp.
-    let on_ramp = t.until(&d, "the ramp's grade", |s| {
+    let on_ramp = t.sample_until(&d, "the ramp's grade", |s| {
         running(s) && s.path_distance_m > 3.5 && s.grade_pct > 8.0
     });
     assert!(on_ramp.grade_pct < 8.34, "{}", on_ramp.grade_pct);
@@ -190,7 +74,8 @@ fn the_demo_runs_on_the_ramp_and_cross_slope_course() {
     // The user's own Froll (14 N) on the ramp: F·n, n = 1/√(1 + γ²).
     let n = 1.0 / (1.0 + (on_ramp.grade_pct / 100.0).powi(2)).sqrt();
     assert!((on_ramp.rolling_resistance_n[0] - 14.0 * n).abs() < 1e-6);
-    let (rc, log) = d.stop();
+    let rc = d.stop();
+    let log = d.log();
     assert_eq!(rc, 0, "{log}");
     assert!(log.contains("ramp-and-cross-slope.toml"), "{log}");
     assert!(
@@ -201,7 +86,7 @@ fn the_demo_runs_on_the_ramp_and_cross_slope_course() {
 
 #[test]
 fn a_world_file_and_a_world_section_together_are_refused_with_exit_2() {
-    let (cfg, _) = config("both", "[world]\ngrade_pct = 2.0\n");
+    let (cfg, _) = world_config("both", "[world]\ngrade_pct = 2.0\n");
     let world = repo().join("config/worlds/ramp-and-cross-slope.toml");
     let out = Command::new(ERGOD)
         .arg("--config")
@@ -226,10 +111,10 @@ fn a_world_file_and_a_world_section_together_are_refused_with_exit_2() {
 
 #[test]
 fn runtime_inputs_reach_the_loop_are_refused_out_of_limits_and_time_out() {
-    let (cfg, names) = config("inputs", "max_external_moment_nm = 3.0\ntimeout_ms = 200\n");
-    let d = Daemon::start(&cfg, None);
+    let (cfg, names) = world_config("inputs", "max_external_moment_nm = 3.0\ntimeout_ms = 200\n");
+    let mut d = start(&cfg, None);
     let mut t = Telemetry::open(&d, &names.telemetry);
-    t.until(&d, "Running", running);
+    t.sample_until(&d, "Running", running);
     let dir = ipc::RuntimeDir::for_tools().unwrap();
     let world: ipc::InputPublisher<WorldInput> =
         ipc::InputPublisher::open(&dir, "wit-world", &names.world).unwrap();
@@ -250,13 +135,13 @@ fn runtime_inputs_reach_the_loop_are_refused_out_of_limits_and_time_out() {
     };
     world.send(&light).unwrap();
     moment.send(&MomentInput::new([3.5, 0.0])).unwrap();
-    let s = t.until(&d, "two refusals", |s| s.inputs_refused == 2);
+    let s = t.sample_until(&d, "two refusals", |s| s.inputs_refused == 2);
     assert_eq!(s.total_mass_kg, 99.0, "the refused mass was applied");
     assert_eq!(s.external_moment_nm, [0.0, 0.0]);
     assert_ne!(s.world_source, 2);
     // Accepted: sent every few ms, live in the loop.
     let mut n = 0;
-    let live = t.until(&d, "the live world input", |s| {
+    let live = t.sample_until(&d, "the live world input", |s| {
         n += 1;
         if n % 4 == 1 {
             world.send(&ramp).unwrap();
@@ -269,13 +154,14 @@ fn runtime_inputs_reach_the_loop_are_refused_out_of_limits_and_time_out() {
     assert_eq!(live.total_mass_kg, 110.0);
     assert_eq!(live.inputs_refused, 2);
     // Silent: after 200 ms of loop time the configured world (level) and zero moment.
-    let silent = t.until(&d, "the timeout", |s| s.world_source == 3);
+    let silent = t.sample_until(&d, "the timeout", |s| s.world_source == 3);
     assert!(silent.cycle > live.cycle, "{} {}", silent.cycle, live.cycle);
     assert_eq!(silent.grade_pct, 0.0);
     assert_eq!(silent.total_mass_kg, 99.0);
-    let s = t.until(&d, "zero moment", |s| s.external_moment_nm == [0.0, 0.0]);
+    let s = t.sample_until(&d, "zero moment", |s| s.external_moment_nm == [0.0, 0.0]);
     assert_eq!(s.world_source, 3);
-    let (rc, log) = d.stop();
+    let rc = d.stop();
+    let log = d.log();
     assert_eq!(rc, 0, "{log}");
     assert!(log.contains("runtime input refused"), "{log}");
     assert!(log.contains("inputs_refused=2"), "{log}");

@@ -5,8 +5,7 @@
 //! broken daemon from hanging the test run).
 
 use std::io::Read;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use ergo_ipc as ipc;
@@ -14,184 +13,11 @@ use ergo_telemetry::{
     fault, CommandKind, CommandResult, ControlRequest, LoopState, TelemetrySample,
 };
 
+#[path = "../common/mod.rs"]
+mod common;
 mod config_checks;
 
-const ERGOD: &str = env!("CARGO_BIN_EXE_ergod");
-/// Hang guard only: far above anything the assertions depend on.
-const GUARD: Duration = Duration::from_secs(60);
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn demo() -> String {
-    std::fs::read_to_string(repo().join("config/demo.toml")).unwrap()
-}
-
-fn tmpdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ergod-it-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// demo.toml with unique service names (tests run in parallel) and edits.
-fn config(tag: &str, edit: impl Fn(String) -> String) -> (PathBuf, String, String) {
-    let tel = format!("ergod-it/{tag}-{}/telemetry", std::process::id());
-    let ctl = format!("ergod-it/{tag}-{}/control", std::process::id());
-    let text = demo().replace(
-        "service = \"ergod/telemetry\"",
-        &format!("service = \"{tel}\"\ncontrol_service = \"{ctl}\""),
-    );
-    assert!(
-        text.contains(&tel),
-        "demo.toml has no [telemetry] service line"
-    );
-    // Tests share two cores with parallel builds: wall-clock overruns are not what
-    // they test (the lock-step simulator makes everything else independent of them).
-    let text = replace_line(
-        &text,
-        "max_missed_deadlines_per_s",
-        "max_missed_deadlines_per_s = 1000",
-    );
-    let text = edit(text);
-    let path = tmpdir(tag).join("user.toml");
-    std::fs::write(&path, text).unwrap();
-    (path, tel, ctl)
-}
-
-fn replace_line(text: &str, key: &str, new: &str) -> String {
-    text.lines()
-        .map(|l| {
-            if l.starts_with(key) {
-                new.to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
-        + "\n"
-}
-
-struct Daemon {
-    child: Option<Child>,
-    log: PathBuf,
-}
-
-impl Daemon {
-    fn start(cfg: &Path) -> Daemon {
-        let log = cfg.with_extension("log");
-        let f = std::fs::File::create(&log).unwrap();
-        let child = Command::new(ERGOD)
-            .arg("--config")
-            .arg(cfg)
-            .env("ERGOD_LOG", "info")
-            .stdout(Stdio::null())
-            .stderr(f)
-            .spawn()
-            .unwrap();
-        Daemon {
-            child: Some(child),
-            log,
-        }
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-
-    fn signal(&self, sig: i32) {
-        let pid = self.child.as_ref().unwrap().id() as i32;
-        // SAFETY: plain kill(2) on our own child.
-        unsafe {
-            libc::kill(pid, sig);
-        }
-    }
-
-    /// Waits for the exit status (hang guard only).
-    fn wait(&mut self) -> i32 {
-        let mut child = self.child.take().unwrap();
-        let t = Instant::now();
-        loop {
-            if let Some(st) = child.try_wait().unwrap() {
-                return st.code().unwrap_or(-1);
-            }
-            if t.elapsed() > GUARD {
-                let _ = child.kill();
-                panic!("ergod did not exit; log:\n{}", self.log());
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-struct Telemetry {
-    sub: ipc::TelemetrySubscription,
-    samples: Vec<TelemetrySample>,
-}
-
-impl Telemetry {
-    /// Opens the daemon's service once it exists.
-    fn open(d: &Daemon, service: &str) -> Telemetry {
-        let name = format!("it-{}", std::process::id());
-        let t = Instant::now();
-        loop {
-            let sub = ipc::RuntimeDir::for_tools().ok().and_then(|dir| {
-                ipc::TelemetrySubscription::open(&dir, &name, service, ipc::TELEMETRY_MAX_BUFFER)
-                    .ok()
-            });
-            if let Some(sub) = sub {
-                return Telemetry {
-                    sub,
-                    samples: Vec::new(),
-                };
-            }
-            assert!(
-                t.elapsed() < GUARD,
-                "no telemetry service; log:\n{}",
-                d.log()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    fn drain(&mut self) {
-        while let Ok(Some(s)) = self.sub.receive() {
-            self.samples.push(s);
-        }
-    }
-
-    /// Collects samples until `pred` holds for one (returns its index).
-    fn until(&mut self, d: &Daemon, what: &str, pred: impl Fn(&TelemetrySample) -> bool) -> usize {
-        let t = Instant::now();
-        let mut from = 0;
-        loop {
-            self.drain();
-            if let Some(i) = self.samples[from..].iter().position(&pred) {
-                return from + i;
-            }
-            from = self.samples.len();
-            assert!(
-                t.elapsed() < GUARD,
-                "never saw {what}; last sample {:?}; log:\n{}",
-                self.samples
-                    .last()
-                    .map(|s| (s.cycle, s.state, s.fault_flags)),
-                d.log()
-            );
-            self.sub.wait(Duration::from_millis(5));
-        }
-    }
-}
+use common::*;
 
 fn ctl(
     dir: &ipc::RuntimeDir,
@@ -205,15 +31,11 @@ fn ctl(
         .expect("an answer from ergod")
 }
 
-fn state(s: &TelemetrySample) -> LoopState {
-    s.loop_state().unwrap()
-}
-
 #[test]
 fn demo_runs_the_loop_and_stops_cleanly_on_sigterm() {
-    let (cfg, tel, _) = config("demo", |t| t);
-    let mut d = Daemon::start(&cfg);
-    let mut t = Telemetry::open(&d, &tel);
+    let (cfg, svc) = config("demo", |t| t);
+    let mut d = Daemon::with_config(&cfg);
+    let mut t = Telemetry::open(&d, &svc.telemetry);
     // Autostart: Ready, then Running; then four simulated seconds of pushing (the
     // scripted user waits for the calibration, then pushes once a second).
     let i_run = t.until(&d, "Running", |s| state(s) == LoopState::Running);
@@ -283,45 +105,53 @@ fn demo_runs_the_loop_and_stops_cleanly_on_sigterm() {
 
 #[test]
 fn control_commands_follow_the_state_machine() {
-    let (cfg, tel, ctl_svc) = config("ctl", |t| {
+    let (cfg, svc) = config("ctl", |t| {
         t.replace("autostart = true", "autostart = false")
     });
-    let mut d = Daemon::start(&cfg);
-    let mut t = Telemetry::open(&d, &tel);
+    let mut d = Daemon::with_config(&cfg);
+    let mut t = Telemetry::open(&d, &svc.telemetry);
     t.until(&d, "Ready", |s| state(s) == LoopState::Ready);
     let dir = &ipc::RuntimeDir::locate().unwrap();
     let ok = CommandResult::Ok.code();
     // Status changes nothing.
-    let r = ctl(dir, &ctl_svc, ControlRequest::new(CommandKind::Status, 1));
+    let r = ctl(
+        dir,
+        &svc.control,
+        ControlRequest::new(CommandKind::Status, 1),
+    );
     assert_eq!((r.result, r.seq, r.state), (ok, 1, LoopState::Ready.code()));
     // Dynamics below the stability limit: refused before reaching the loop.
     let r = ctl(
         dir,
-        &ctl_svc,
+        &svc.control,
         ControlRequest::set_dynamics(2, 10.0, 7.0, 14.0),
     );
     assert_eq!(r.result, CommandResult::InvalidParameters.code());
     // Valid dynamics in Ready: accepted.
     let r = ctl(
         dir,
-        &ctl_svc,
+        &svc.control,
         ControlRequest::set_dynamics(3, 80.0, 6.0, 12.0),
     );
     assert_eq!(r.result, ok);
     // Reset without a fault: wrong state.
     let r = ctl(
         dir,
-        &ctl_svc,
+        &svc.control,
         ControlRequest::new(CommandKind::ResetFault, 4),
     );
     assert_eq!(r.result, CommandResult::WrongState.code());
     // Start.
-    let r = ctl(dir, &ctl_svc, ControlRequest::new(CommandKind::Start, 5));
+    let r = ctl(
+        dir,
+        &svc.control,
+        ControlRequest::new(CommandKind::Start, 5),
+    );
     assert_eq!((r.result, r.state), (ok, LoopState::Running.code()));
     // Dynamics while Running: refused by the loop.
     let r = ctl(
         dir,
-        &ctl_svc,
+        &svc.control,
         ControlRequest::set_dynamics(6, 99.0, 7.05, 14.0),
     );
     assert_eq!(r.result, CommandResult::WrongState.code());
@@ -329,11 +159,11 @@ fn control_commands_follow_the_state_machine() {
     let mut bad = ControlRequest::new(CommandKind::Stop, 7);
     bad.version = 99;
     assert_eq!(
-        ctl(dir, &ctl_svc, bad).result,
+        ctl(dir, &svc.control, bad).result,
         CommandResult::VersionMismatch.code()
     );
     // Stop: SafeStop ramp, then Ready.
-    let r = ctl(dir, &ctl_svc, ControlRequest::new(CommandKind::Stop, 8));
+    let r = ctl(dir, &svc.control, ControlRequest::new(CommandKind::Stop, 8));
     assert_eq!(r.result, ok);
     t.until(&d, "Ready after stop", |s| {
         state(s) == LoopState::Ready && s.last_command_seq > 0
@@ -348,14 +178,14 @@ fn control_commands_follow_the_state_machine() {
 fn lost_status_frames_latch_a_fault_within_the_timeout_and_reset_recovers() {
     // The simulator stops sending status frames for 200 ms of simulated time, 3 s
     // after start-up (Running by then).
-    let (cfg, tel, ctl_svc) = config("stale", |t| {
+    let (cfg, svc) = config("stale", |t| {
         t.replace(
             "autostart = true",
             "autostart = true\nfaults = \"at=3s drop-status=200ms\"",
         )
     });
-    let mut d = Daemon::start(&cfg);
-    let mut t = Telemetry::open(&d, &tel);
+    let mut d = Daemon::with_config(&cfg);
+    let mut t = Telemetry::open(&d, &svc.telemetry);
     let i_fault = t.until(&d, "status-stale fault", |s| {
         s.fault_flags & fault::STATUS_STALE != 0
     });
@@ -396,10 +226,11 @@ fn lost_status_frames_latch_a_fault_within_the_timeout_and_reset_recovers() {
     let dir = &ipc::RuntimeDir::locate().unwrap();
     let r = ctl(
         dir,
-        &ctl_svc,
+        &svc.control,
         ControlRequest::new(CommandKind::ResetFault, 1),
     );
     assert_eq!(r.result, CommandResult::Ok.code());
+    // (`until` looks only after its previous find: not the Ready before the fault.)
     t.until(&d, "Ready after reset", |s| {
         state(s) == LoopState::Ready && s.fault_flags == 0
     });
@@ -426,15 +257,15 @@ fn python_subscriber_receives_the_samples_ergo_record_would() {
             return;
         }
     }
-    let (cfg, tel, _) = config("python", |t| t);
-    let mut d = Daemon::start(&cfg);
-    let mut t = Telemetry::open(&d, &tel);
+    let (cfg, svc) = config("python", |t| t);
+    let mut d = Daemon::with_config(&cfg);
+    let mut t = Telemetry::open(&d, &svc.telemetry);
     let i = t.until(&d, "Running", |s| state(s) == LoopState::Running);
     let c0 = t.samples[i].cycle;
     let script = repo().join("examples/python/subscriber.py");
     let mut child = Command::new("python3")
         .arg(&script)
-        .args(["--service", &tel, "--seconds", "3", "--json"])
+        .args(["--service", &svc.telemetry, "--seconds", "3", "--json"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
