@@ -7,7 +7,7 @@ use ergo_can_codec::Side;
 use ergo_canopen::NodeId;
 use ergo_drivers::{CanTransport, SocketCanConfig, SocketCanTransport};
 use ergo_sim_hw::cia402::{Cia402Rig, Cia402RigConfig, SensorLayout};
-use ergo_sim_hw::realtime::{self, PacingOptions, PacingStats};
+use ergo_sim_hw::realtime::{self, PacingStats};
 use ergo_sim_hw::Scenario;
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
@@ -157,11 +157,7 @@ pub fn run(args: &Args, scenario: Scenario, stop: &AtomicBool) -> ExitCode {
         args.time_scale
     );
 
-    let mut opts = PacingOptions::for_rate(args.rate);
-    opts.duration_s = args.duration;
-    opts.report_every_s = args.status_every;
-    opts.time_scale = args.time_scale;
-    opts.max_lag_ns = args.max_lag_ms * 1_000_000;
+    let opts = args.pacing();
     let stats = realtime::run(&mut rig, &opts, stop, |r, p| {
         eprintln!("{}", status_line(&r.rig, p, "status"))
     });

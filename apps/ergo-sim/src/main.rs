@@ -128,6 +128,18 @@ struct Args {
     seed: u64,
 }
 
+impl Args {
+    /// How the simulator keeps pace with the wall clock (both profiles).
+    fn pacing(&self) -> PacingOptions {
+        let mut opts = PacingOptions::for_rate(self.rate);
+        opts.duration_s = self.duration;
+        opts.report_every_s = self.status_every;
+        opts.time_scale = self.time_scale;
+        opts.max_lag_ns = self.max_lag_ms * 1_000_000;
+        opts
+    }
+}
+
 /// A number as a person reads it in a message: `1e300`, not three hundred digits.
 fn show(v: f64) -> String {
     if v.is_finite() && v != 0.0 && !(1e-3..1e6).contains(&v.abs()) {
@@ -380,11 +392,7 @@ fn main() -> ExitCode {
         faults.items.len(),
         args.time_scale
     );
-    let mut opts = PacingOptions::for_rate(args.rate);
-    opts.duration_s = args.duration;
-    opts.report_every_s = args.status_every;
-    opts.time_scale = args.time_scale;
-    opts.max_lag_ns = args.max_lag_ms * 1_000_000;
+    let opts = args.pacing();
     let stats = realtime::run(&mut erg, &opts, &stop, |e, p| {
         eprintln!("{}", status_line(e, p, "status"))
     });
