@@ -99,27 +99,24 @@ pub fn spawn_inputs_thread(
     stats: Arc<InputStats>,
     log: fn(&str, &InputRefusal, u64),
 ) -> Result<std::thread::JoinHandle<()>, IpcError> {
-    let set_up_services = services.clone();
-    crate::spawn_after_set_up(
-        "ergod-inputs",
-        move || {
-            let (node, _) = create_node(&dir, "ergod-inputs")?;
-            let world = input_service::<WorldInput>(&node, &set_up_services[0])?;
-            let moment = input_service::<MomentInput>(&node, &set_up_services[1])?;
-            let subscriber = |e| ipc_err("input subscriber")(&e);
-            let ws: Subscriber<ipc::Service, WorldInput, ()> = world
-                .subscriber_builder()
-                .buffer_size(INPUT_BUFFER)
-                .create()
-                .map_err(subscriber)?;
-            let ms: Subscriber<ipc::Service, MomentInput, ()> = moment
-                .subscriber_builder()
-                .buffer_size(INPUT_BUFFER)
-                .create()
-                .map_err(subscriber)?;
-            Ok::<_, IpcError>((ws, ms, world, moment, node))
-        },
-        move |(ws, ms, _world, _moment, node)| {
+    crate::spawn_after_set_up("ergod-inputs", move || {
+        let (node, _) = create_node(&dir, "ergod-inputs")?;
+        let world = input_service::<WorldInput>(&node, &services[0])?;
+        let moment = input_service::<MomentInput>(&node, &services[1])?;
+        let subscriber = |e| ipc_err("input subscriber")(&e);
+        let ws: Subscriber<ipc::Service, WorldInput, ()> = world
+            .subscriber_builder()
+            .buffer_size(INPUT_BUFFER)
+            .create()
+            .map_err(subscriber)?;
+        let ms: Subscriber<ipc::Service, MomentInput, ()> = moment
+            .subscriber_builder()
+            .buffer_size(INPUT_BUFFER)
+            .create()
+            .map_err(subscriber)?;
+        Ok(move || {
+            // The services stay with the thread as long as their subscribers.
+            let _services = (&world, &moment);
             let mut limiter = [RefusalLog::default(), RefusalLog::default()];
             while !stop.load(Ordering::Acquire) {
                 for _ in 0..INPUT_MAX_PER_POLL {
@@ -142,8 +139,8 @@ pub fn spawn_inputs_thread(
                 }
                 let _ = node.wait(poll);
             }
-        },
-    )
+        })
+    })
 }
 
 /// Logs the first refusal at once, then at most one line a second with the count.

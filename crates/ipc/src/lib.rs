@@ -68,25 +68,24 @@ pub(crate) fn ipc_err(what: impl Into<String>) -> impl FnOnce(&dyn core::fmt::De
 }
 
 /// Starts the thread `name` and returns once its set-up has run there (iceoryx2 ports
-/// stay on the thread that made them): `set_up`'s error comes back here, else `run`
-/// gets what it built and the thread's handle is returned.
-pub(crate) fn spawn_after_set_up<S, U, R>(
+/// stay on the thread that made them): `set_up`'s error comes back here, else the
+/// thread goes on with the work `set_up` returned and its handle is returned.
+pub(crate) fn spawn_after_set_up<U, R>(
     name: &str,
     set_up: U,
-    run: R,
 ) -> Result<std::thread::JoinHandle<()>, IpcError>
 where
-    U: FnOnce() -> Result<S, IpcError> + Send + 'static,
-    R: FnOnce(S) + Send + 'static,
+    U: FnOnce() -> Result<R, IpcError> + Send + 'static,
+    R: FnOnce(),
 {
     let (tx, ready) = std::sync::mpsc::sync_channel::<Result<(), IpcError>>(1);
     let handle = std::thread::Builder::new()
         .name(name.into())
         .spawn(move || match set_up() {
-            Ok(state) => {
+            Ok(run) => {
                 let _ = tx.send(Ok(()));
                 drop(tx);
-                run(state);
+                run();
             }
             Err(e) => {
                 let _ = tx.send(Err(e));

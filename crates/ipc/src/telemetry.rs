@@ -331,11 +331,9 @@ pub fn spawn_relay_thread(
     poll: Duration,
 ) -> Result<std::thread::JoinHandle<()>, IpcError> {
     clear_stream_end(&dir, &service);
-    let (set_up_dir, set_up_service) = (dir.clone(), service.clone());
-    crate::spawn_after_set_up(
-        "ergod-telemetry",
-        move || TelemetryPublisher::new(&set_up_dir, "ergod-telemetry", &set_up_service, stats),
-        move |mut publisher| {
+    crate::spawn_after_set_up("ergod-telemetry", move || {
+        let mut publisher = TelemetryPublisher::new(&dir, "ergod-telemetry", &service, stats)?;
+        Ok(move || {
             let mut last_cycle = None;
             loop {
                 let mut n = 0;
@@ -353,6 +351,6 @@ pub fn spawn_relay_thread(
             // a subscriber that sees no publisher finds the mark.
             mark_stream_end(&dir, &service, last_cycle);
             drop(publisher);
-        },
-    )
+        })
+    })
 }
