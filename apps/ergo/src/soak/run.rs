@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use ergo_can_codec::busload::BusTiming;
 use ergo_can_codec::{AliveCounter, CanFrame, DriveHeartbeat, DriveState, Side, VelocityCommand};
 use ergo_drivers::{BusErrorFlags, CanTransport, InProcEndpoint};
-use ergo_model::AnyModel;
+use ergo_model::{AnyModel, ChairModel};
 use ergo_rt_loop::rt::{self, RtConfig, RunLimit};
 use ergo_rt_loop::{
     command_queue, CommandSender, ControlLoop, LoopConfig, LoopShared, ProjectIo, TelemetrySample,
@@ -115,7 +115,7 @@ type Parts = (
 fn build(s: &Setup) -> Result<Parts, String> {
     let (host, sim) = ergo_rig::project_simulator(
         &s.cfg,
-        *ergo_model::ChairModel::geometry(&s.model),
+        *s.model.geometry(),
         false,
         BusTiming::CLASSIC_1M,
         s.scenario.clone(),
