@@ -28,18 +28,18 @@ struct Names {
 /// The demo configuration with an `[inputs]` section naming its own services, and
 /// `extra` keys in it.
 fn world_config(tag: &str, extra: &str) -> (PathBuf, Names) {
-    let (path, svc) = config(tag, |text| text);
+    let base = services(tag).base;
+    let (world, moment) = (format!("{base}/world"), format!("{base}/moment"));
+    let (path, svc) = config(tag, |text| {
+        format!(
+            "{text}[inputs]\nworld_service = \"{world}\"\nmoment_service = \"{moment}\"\n{extra}"
+        )
+    });
     let names = Names {
-        world: format!("{}/world", svc.base),
-        moment: format!("{}/moment", svc.base),
         telemetry: svc.telemetry,
+        world,
+        moment,
     };
-    let text = std::fs::read_to_string(&path).unwrap();
-    let text = format!(
-        "{text}[inputs]\nworld_service = \"{}\"\nmoment_service = \"{}\"\n{extra}",
-        names.world, names.moment
-    );
-    std::fs::write(&path, text).unwrap();
     (path, names)
 }
 

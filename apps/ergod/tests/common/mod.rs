@@ -51,15 +51,20 @@ pub struct Services {
     pub base: String,
 }
 
-/// config/demo.toml with its own service names and `edit`, written to `user.toml` in
-/// the test's directory.
-pub fn config(tag: &str, edit: impl FnOnce(String) -> String) -> (PathBuf, Services) {
+/// The service names of the daemon of test `tag` in this process.
+pub fn services(tag: &str) -> Services {
     let base = format!("ergod-it/{tag}-{}", std::process::id());
-    let names = Services {
+    Services {
         telemetry: format!("{base}/telemetry"),
         control: format!("{base}/control"),
         base,
-    };
+    }
+}
+
+/// config/demo.toml with the [`services`] of `tag` and `edit`, written to `user.toml`
+/// in the test's directory.
+pub fn config(tag: &str, edit: impl FnOnce(String) -> String) -> (PathBuf, Services) {
+    let names = services(tag);
     let text = demo().replace(
         "service = \"ergod/telemetry\"",
         &format!(
